@@ -1,0 +1,14 @@
+"""regen-suspension: a regenerative shock absorber and quarter-car models for load control.
+
+Physics lives in :mod:`regen_suspension.physics` (numpy only, SI units, float64, batched on
+axis 0). See ``docs/physics.md`` for the derivations.
+"""
+
+from importlib.metadata import PackageNotFoundError, version
+
+try:
+    __version__ = version("regen-suspension")
+except PackageNotFoundError:  # running from a source tree that was never installed
+    __version__ = "0.0.0+unknown"
+
+__all__ = ["__version__"]

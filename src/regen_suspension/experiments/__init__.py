@@ -1,0 +1,1 @@
+"""Studies built on the physics: rollouts, benchmark grids, reports and plots."""

@@ -1,0 +1,270 @@
+"""The regenerative shock absorber as a port: stroke state + load command -> force and ledger.
+
+Sign convention: ``force_n`` is the force the absorber exerts on its upper plate along +x
+(x positive when the plates move apart). It opposes the motion, so it is positive while the
+absorber is compressed (x' < 0), as the paper plots it (its +44.55 N peak). The power the
+absorber takes from whatever drives it is ``input_power_w = -force_n * x'``.
+
+Two force models (``docs/physics.md`` §4):
+
+* :class:`PhysicalForceModel` (default), from virtual work on the one-degree-of-freedom
+  linkage with kinetic energy ``T = J_tot (g x')^2 / 2``:
+
+      force = -g (J_tot α + r T_G + T_mesh) - friction(x'),   α = g x'' + g' x'^2
+
+  so ``input power = dT/dt + harvested + copper + threshold + magnetic + friction`` holds
+  identically. ``force = -B(x) x'' + (rest)`` with reflected inertance ``B = J_tot g^2``.
+* :class:`PaperForceModel`: the published model as it must have been computed to give the
+  published figures. Not energy-consistent; kept to reproduce the paper, labelled as such.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Annotated, Literal
+
+import numpy as np
+from numpy.typing import ArrayLike
+from pydantic import Field, model_validator
+
+from ..config import FrozenModel
+from ._array import FloatArray, as_float_array
+from .gears import EpicyclicGear
+from .generator import GeneratorOutput, ResistiveGenerator, TestBenchGenerator
+from .mechanism import ArmMechanism
+from .prototype import (
+    PROTOTYPE_PLATE_INERTIA_KG_M2,
+    PROTOTYPE_ROTOR_INERTIA_KG_M2,
+    prototype_gear,
+    prototype_mechanism,
+)
+
+Generator = Annotated[TestBenchGenerator | ResistiveGenerator, Field(discriminator="kind")]
+
+
+class Friction(FrozenModel):
+    """Linkage friction at the upper plate: regularised Coulomb plus viscous.
+
+    Coulomb friction ``F_c tanh(x'/v_s)`` is smoothed over ``smoothing_velocity_m_s`` so the
+    force stays Lipschitz for a fixed-step integrator; it always dissipates.
+    """
+
+    coulomb_force_n: float = Field(0.0, ge=0, description="F_c (N)")
+    viscous_coefficient_n_s_per_m: float = Field(0.0, ge=0, description="c_f (N s/m)")
+    smoothing_velocity_m_s: float = Field(1e-3, gt=0, description="v_s (m/s)")
+
+    @property
+    def is_zero(self) -> bool:
+        return self.coulomb_force_n == 0 and self.viscous_coefficient_n_s_per_m == 0
+
+    def force(self, velocity_m_s: FloatArray) -> FloatArray:
+        """Friction force on the upper plate along +x (N); opposes the velocity."""
+        return -(
+            self.coulomb_force_n * np.tanh(velocity_m_s / self.smoothing_velocity_m_s)
+            + self.viscous_coefficient_n_s_per_m * velocity_m_s
+        )
+
+
+class PhysicalForceModel(FrozenModel):
+    """Energy-consistent force (virtual work / Lagrange)."""
+
+    kind: Literal["physical"] = "physical"
+
+
+class PaperForceModel(FrozenModel):
+    """The published model as computed (``docs/physics.md`` §4), not energy-consistent:
+
+    ``force = R_p(x) [J_tot α / η + r T_e(η r ω)]`` with the paper's static ratio
+    ``R_p = |g| cot(θ/2)`` (Eq. 5) in place of ``|g|`` and an undocumented factor η = 0.6
+    (possibly its 20 %-per-stage loss taken as 1 - 2 x 0.2) dividing the inertial torque and
+    scaling the generator speed. Reproduces the published figures within 0.3 %.
+    """
+
+    kind: Literal["paper"] = "paper"
+    loss_factor: float = Field(0.6, gt=0, le=1, description="η, the undocumented 0.6")
+
+
+@dataclass(frozen=True)
+class AbsorberOutput:
+    """Absorber force, its parts and the power ledger for a batch (arrays, SI)."""
+
+    force_n: FloatArray
+    """Total force on the upper plate along +x (N) = inertial + velocity-squared +
+    generator + friction."""
+    inertance_kg: FloatArray
+    """Reflected inertance B(x) (kg): ``inertial_force_n = -B x''``."""
+    inertial_force_n: FloatArray
+    velocity_squared_force_n: FloatArray
+    """The Coriolis-like term ``-J_tot g g' x'^2`` (N) (paper mode: its counterpart)."""
+    generator_force_n: FloatArray
+    """Generator torque reflected to the plate (N)."""
+    friction_force_n: FloatArray
+    """Gear-mesh loss plus linkage friction (N)."""
+    angle_rad: FloatArray
+    transmission_rad_per_m: FloatArray
+    rotor_speed_rad_s: FloatArray
+    generator: GeneratorOutput
+    input_power_w: FloatArray
+    """Power taken from the driver, ``-force x'`` (W)."""
+    kinetic_energy_j: FloatArray
+    """Kinetic energy of plate, gears and rotor, ``J_tot ω^2 / 2`` (J)."""
+    kinetic_power_w: FloatArray
+    """dT/dt = J_tot ω α (W)."""
+    friction_loss_w: FloatArray
+    """Mesh and linkage friction losses (W), >= 0."""
+    energy_consistent: bool
+    """False for the paper model: its ledger does not close."""
+
+    @property
+    def non_inertial_force_n(self) -> FloatArray:
+        """Force without the ``-B x''`` term (N): what a dynamics model adds to ``-B x''``."""
+        return self.velocity_squared_force_n + self.generator_force_n + self.friction_force_n
+
+    @property
+    def mechanical_force_n(self) -> FloatArray:
+        """The paper's 'mechanical force': inertial plus velocity-squared (N)."""
+        return self.inertial_force_n + self.velocity_squared_force_n
+
+    @property
+    def harvested_power_w(self) -> FloatArray:
+        return self.generator.harvested_power_w
+
+    @property
+    def ledger_residual_w(self) -> FloatArray:
+        """input - dT/dt - harvested - copper - threshold - magnetic - friction (W).
+        Zero to round-off for the physical model."""
+        g = self.generator
+        return (
+            self.input_power_w
+            - self.kinetic_power_w
+            - g.harvested_power_w
+            - g.copper_loss_w
+            - g.threshold_loss_w
+            - g.magnetic_power_w
+            - self.friction_loss_w
+        )
+
+
+class RegenerativeAbsorber(FrozenModel):
+    """Arm mechanism + epicyclic gear + generator + friction. Defaults: the paper's prototype
+    (Table 1, test-bench generator, lossless gears, no friction, physical force model)."""
+
+    mechanism: ArmMechanism = Field(default_factory=prototype_mechanism)
+    gear: EpicyclicGear = Field(default_factory=prototype_gear)
+    generator: Generator = Field(default_factory=TestBenchGenerator)
+    plate_inertia_kg_m2: float = Field(PROTOTYPE_PLATE_INERTIA_KG_M2, ge=0, description="J_CD")
+    rotor_inertia_kg_m2: float = Field(PROTOTYPE_ROTOR_INERTIA_KG_M2, ge=0, description="J_G")
+    friction: Friction = Field(default_factory=Friction)
+    force_model: Annotated[PhysicalForceModel | PaperForceModel, Field(discriminator="kind")] = (
+        Field(default_factory=PhysicalForceModel)
+    )
+
+    @model_validator(mode="after")
+    def _check_paper_mode(self) -> RegenerativeAbsorber:
+        if isinstance(self.force_model, PaperForceModel):
+            if not isinstance(self.generator, TestBenchGenerator):
+                raise ValueError("force_model 'paper' needs the paper's test_bench generator")
+            if not self.friction.is_zero:
+                raise ValueError("force_model 'paper' has no friction: set friction to zero")
+            if self.gear.efficiency != 1.0:
+                raise ValueError(
+                    "force_model 'paper' applies its own loss_factor; gear stage efficiencies "
+                    "must be 1"
+                )
+        return self
+
+    # -- derived constants -------------------------------------------------------------------
+    @property
+    def gear_ratio(self) -> float:
+        """r = ω_rotor / ω_plate (dimensionless)."""
+        return self.gear.ratio
+
+    @property
+    def total_inertia_kg_m2(self) -> float:
+        """J_tot = J_CD + J_eq + J_G r^2, referred to the bottom plate (kg m^2)."""
+        return (
+            self.plate_inertia_kg_m2
+            + self.gear.equivalent_inertia_kg_m2
+            + self.rotor_inertia_kg_m2 * self.gear_ratio**2
+        )
+
+    def reflected_mass_kg(self, stroke_m: ArrayLike) -> FloatArray:
+        """Physical reflected inertance J_tot g(x)^2 (kg) at the upper plate."""
+        g, _ = self.mechanism.transmission(stroke_m)
+        return self.total_inertia_kg_m2 * g * g
+
+    # -- the port ----------------------------------------------------------------------------
+    def evaluate(
+        self,
+        stroke_m: ArrayLike,
+        velocity_m_s: ArrayLike,
+        acceleration_m_s2: ArrayLike,
+        load_resistance_ohm: ArrayLike | None = None,
+        current_a: ArrayLike | None = None,
+    ) -> AbsorberOutput:
+        """Force and power ledger for stroke states (x, x', x'') in m, m/s, m/s^2.
+
+        ``load_resistance_ohm`` (ohm, 0 to inf) is the load command for a resistive generator;
+        ``current_a`` the armature current state for a generator with inductance.
+        """
+        kin = self.mechanism.kinematics(stroke_m, velocity_m_s, acceleration_m_s2)
+        v = np.asarray(velocity_m_s, dtype=np.float64)
+        a = as_float_array(acceleration_m_s2, "acceleration_m_s2")
+        g, g_slope = kin.transmission_rad_per_m, kin.transmission_slope_rad_per_m2
+        omega, alpha = kin.angular_velocity_rad_s, kin.angular_acceleration_rad_s2
+        j_tot, ratio = self.total_inertia_kg_m2, self.gear_ratio
+        paper = isinstance(self.force_model, PaperForceModel)
+
+        if paper:
+            eta = self.force_model.loss_factor
+            lever = -self.mechanism.paper_force_ratio(stroke_m)  # plays the role of g (< 0)
+            inertia_gain = j_tot / eta
+            rotor_speed = eta * ratio * omega
+        else:
+            lever = g
+            inertia_gain = j_tot
+            rotor_speed = ratio * omega
+
+        gen = self._generator_output(rotor_speed, load_resistance_ohm, current_a)
+        inertance = lever * inertia_gain * g
+        inertial = -inertance * a
+        velocity_squared = -lever * inertia_gain * g_slope * v * v
+        generator_force = -lever * ratio * gen.torque_nm
+
+        mesh_torque = (1.0 / self.gear.efficiency - 1.0) * ratio * gen.torque_nm
+        linkage = self.friction.force(v)
+        friction_force = -lever * mesh_torque + linkage
+        friction_loss = mesh_torque * omega - linkage * v
+
+        force = inertial + velocity_squared + generator_force + friction_force
+        return AbsorberOutput(
+            force_n=force,
+            inertance_kg=inertance,
+            inertial_force_n=inertial,
+            velocity_squared_force_n=velocity_squared,
+            generator_force_n=generator_force,
+            friction_force_n=friction_force,
+            angle_rad=kin.angle_rad,
+            transmission_rad_per_m=g,
+            rotor_speed_rad_s=rotor_speed,
+            generator=gen,
+            input_power_w=-force * v,
+            kinetic_energy_j=0.5 * j_tot * omega * omega,
+            kinetic_power_w=j_tot * omega * alpha,
+            friction_loss_w=friction_loss,
+            energy_consistent=not paper,
+        )
+
+    def _generator_output(
+        self,
+        rotor_speed: FloatArray,
+        load_resistance_ohm: ArrayLike | None,
+        current_a: ArrayLike | None,
+    ) -> GeneratorOutput:
+        if isinstance(self.generator, TestBenchGenerator):
+            if current_a is not None:
+                raise ValueError("current_a is a state only for a resistive generator")
+            return self.generator.evaluate(rotor_speed, load_resistance_ohm)
+        if load_resistance_ohm is None:
+            raise ValueError("a resistive generator needs load_resistance_ohm (ohm)")
+        return self.generator.evaluate(rotor_speed, load_resistance_ohm, current_a)
