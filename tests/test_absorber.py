@@ -201,3 +201,12 @@ def test_bad_absorber_config_names_the_field(data, field):
 def test_config_round_trips_through_json():
     dumped = LOSSY.model_dump(mode="json")
     assert RegenerativeAbsorber.model_validate(dumped) == LOSSY
+
+
+def test_friction_dissipates_and_is_validated():
+    friction = Friction(coulomb_force_n=3.0, viscous_coefficient_n_s_per_m=10.0)
+    v = np.linspace(-1, 1, 101)
+    assert np.all(friction.force(v) * v <= 0)
+    assert friction.force(np.array([1.0]))[0] == pytest.approx(-13.0, rel=1e-6)
+    with pytest.raises(ValidationError, match="smoothing_velocity_m_s"):
+        Friction(smoothing_velocity_m_s=0.0)

@@ -192,3 +192,36 @@ def test_calibration_reproduces_the_test_bench_current_law():
     )
     with pytest.raises(ValueError, match="reference_speed_rad_s"):
         calibrate_to_test_bench(bench, reference_speed_rad_s=10.0)
+
+
+@pytest.mark.parametrize(
+    ("data", "message"),
+    [
+        (
+            {
+                "voltage_lines": [
+                    {"slope_v_s_per_rad": 1.0, "offset_v": -10.0},
+                    {"slope_v_s_per_rad": 1.0, "offset_v": -5.0},
+                ]
+            },
+            "parallel",
+        ),
+        (
+            {
+                "voltage_lines": [
+                    {"slope_v_s_per_rad": 1.0, "offset_v": -10.0},
+                    {"slope_v_s_per_rad": 2.0, "offset_v": -5.0},
+                ]
+            },
+            "increasing",
+        ),
+        ({"voltage_lines": [{"slope_v_s_per_rad": -1.0, "offset_v": 10.0}]}, "slope_v_s_per_rad"),
+        ({"current_slope_a_s_per_rad": -0.001}, "current_slope_a_s_per_rad"),
+        ({"rated_power_w": -20.0}, "rated_power_w"),
+        ({"kind": "resistive"}, "kind"),
+        ({"volts": 12}, "volts"),
+    ],
+)
+def test_bad_test_bench_is_rejected_naming_the_field(data, message):
+    with pytest.raises(ValidationError, match=message):
+        TestBenchGenerator.model_validate(data)

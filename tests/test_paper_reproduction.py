@@ -10,6 +10,7 @@ import sys
 
 import pytest
 from click.testing import CliRunner
+from pydantic import ValidationError
 
 from regen_suspension.cli import main
 from regen_suspension.experiments.paper import PUBLISHED, PaperTestConfig, reproduce
@@ -123,3 +124,24 @@ def test_cli_json_and_files(tmp_path, monkeypatch):
 def test_entry_points(command):
     out = subprocess.run([*command, "--version"], capture_output=True, text=True)
     assert out.returncode == 0 and "regen-suspension" in out.stdout
+
+
+@pytest.mark.parametrize(
+    ("data", "field"),
+    [
+        ({"amplitude_m": -0.01}, "amplitude_m"),
+        ({"samples_per_cycle": 10}, "samples_per_cycle"),
+        ({"sweep_frequencies_hz": [3.0]}, "sweep_frequencies_hz"),
+        ({"frequency": 3.0}, "frequency"),
+    ],
+)
+def test_bad_test_config_names_the_field(data, field):
+    with pytest.raises(ValidationError, match=field):
+        PaperTestConfig.model_validate(data)
+
+
+def test_amplitude_beyond_the_stroke_is_a_clear_error():
+    from regen_suspension.physics.mechanism import StrokeError
+
+    with pytest.raises(StrokeError, match="outside the open stroke interval"):
+        reproduce(PaperTestConfig(amplitude_m=0.03))
