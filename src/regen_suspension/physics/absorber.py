@@ -29,6 +29,7 @@ from pydantic import Field, model_validator
 
 from ..config import FrozenModel
 from ._array import FloatArray, as_float_array
+from ._formula import formula
 from .gears import EpicyclicGear
 from .generator import GeneratorOutput, ResistiveGenerator, TestBenchGenerator
 from .mechanism import ArmMechanism
@@ -38,6 +39,27 @@ from .prototype import (
     prototype_gear,
     prototype_mechanism,
 )
+
+
+@formula
+def absorber_force_terms(g, g_slope, lever, inertia_gain, v, ratio, torque, mesh_loss, fc, cv, vs):
+    """Force terms on the upper plate (N) and the friction loss (W); a pure formula on floats
+    or arrays, shared with the simulator kernel.
+
+    ``lever`` is g for the physical model (the paper model substitutes its static ratio),
+    ``inertia_gain`` J_tot (kg m^2), ``torque`` the generator torque (N m, signed with ω),
+    ``mesh_loss = 1/η - 1``. Returns (inertance kg, velocity-squared force, generator force,
+    friction force, friction loss); the inertial force is ``-inertance x''``.
+    """
+    inertance = lever * inertia_gain * g
+    velocity_squared = -lever * inertia_gain * g_slope * v * v
+    generator_force = -lever * ratio * torque
+    mesh_torque = mesh_loss * ratio * torque
+    linkage = -(fc * np.tanh(v / vs) + cv * v)
+    friction_force = -lever * mesh_torque + linkage
+    friction_loss = mesh_torque * g * v - linkage * v
+    return inertance, velocity_squared, generator_force, friction_force, friction_loss
+
 
 Generator = Annotated[TestBenchGenerator | ResistiveGenerator, Field(discriminator="kind")]
 
@@ -57,11 +79,12 @@ class Friction(FrozenModel):
     def is_zero(self) -> bool:
         return self.coulomb_force_n == 0 and self.viscous_coefficient_n_s_per_m == 0
 
-    def force(self, velocity_m_s: FloatArray) -> FloatArray:
+    def force(self, velocity_m_s: ArrayLike) -> FloatArray:
         """Friction force on the upper plate along +x (N); opposes the velocity."""
+        v = as_float_array(velocity_m_s, "velocity_m_s")
         return -(
-            self.coulomb_force_n * np.tanh(velocity_m_s / self.smoothing_velocity_m_s)
-            + self.viscous_coefficient_n_s_per_m * velocity_m_s
+            self.coulomb_force_n * np.tanh(v / self.smoothing_velocity_m_s)
+            + self.viscous_coefficient_n_s_per_m * v
         )
 
 
@@ -188,6 +211,11 @@ class RegenerativeAbsorber(FrozenModel):
             + self.rotor_inertia_kg_m2 * self.gear_ratio**2
         )
 
+    @property
+    def mesh_loss_factor(self) -> float:
+        """1/η - 1: the mesh-loss torque per unit of reflected generator torque."""
+        return 1.0 / self.gear.efficiency - 1.0
+
     def reflected_mass_kg(self, stroke_m: ArrayLike) -> FloatArray:
         """Physical reflected inertance J_tot g(x)^2 (kg) at the upper plate."""
         g, _ = self.mechanism.transmission(stroke_m)
@@ -226,16 +254,23 @@ class RegenerativeAbsorber(FrozenModel):
             rotor_speed = ratio * omega
 
         gen = self._generator_output(rotor_speed, load_resistance_ohm, current_a)
-        inertance = lever * inertia_gain * g
+        friction = self.friction
+        inertance, velocity_squared, generator_force, friction_force, friction_loss = (
+            absorber_force_terms(
+                g,
+                g_slope,
+                lever,
+                inertia_gain,
+                v,
+                ratio,
+                gen.torque_nm,
+                self.mesh_loss_factor,
+                friction.coulomb_force_n,
+                friction.viscous_coefficient_n_s_per_m,
+                friction.smoothing_velocity_m_s,
+            )
+        )
         inertial = -inertance * a
-        velocity_squared = -lever * inertia_gain * g_slope * v * v
-        generator_force = -lever * ratio * gen.torque_nm
-
-        mesh_torque = (1.0 / self.gear.efficiency - 1.0) * ratio * gen.torque_nm
-        linkage = self.friction.force(v)
-        friction_force = -lever * mesh_torque + linkage
-        friction_loss = mesh_torque * omega - linkage * v
-
         force = inertial + velocity_squared + generator_force + friction_force
         return AbsorberOutput(
             force_n=force,

@@ -29,6 +29,7 @@ from pydantic import Field, model_validator
 
 from ..config import FrozenModel
 from ._array import FloatArray, as_float_array
+from ._formula import formula, where
 
 
 @dataclass(frozen=True)
@@ -174,6 +175,65 @@ class TestBenchGenerator(FrozenModel):
 # ----------------------------------------------------------------------------------------
 # Resistive-load machine
 # ----------------------------------------------------------------------------------------
+# Pure formulas on floats or arrays, shared with the simulator kernel. "No rating" is inf.
+@formula
+def rated_current_magnitude(drive_v, current, r_a, rated_current, rated_power):
+    """Current magnitude (A) the converter allows, for drive voltage ``u = |e| - V_d``.
+
+    Feasible currents satisfy ``i <= rated_current`` and a load power
+    ``i (u - i R_a) <= rated_power``; the latter excludes the band between the roots
+    ``i_low < i_high`` of ``R_a i^2 - u i + P = 0``. The converter takes the feasible current
+    nearest the unlimited one ``current`` by changing the resistance it presents.
+    """
+    disc = drive_v * drive_v - 4.0 * r_a * rated_power
+    banded = disc > 0.0  # otherwise the load power can never exceed the rating
+    root = np.sqrt(np.maximum(disc, 0.0))
+    i_low = where(banded, 2.0 * rated_power / (drive_v + root + 1e-300), np.inf)
+    i_high = (drive_v + root) / (2.0 * r_a)
+    upper_limit = np.minimum(rated_current, drive_v / r_a)  # short circuit bounds the current
+    lower = np.minimum(np.minimum(current, rated_current), i_low)
+    upper = np.minimum(np.maximum(current, i_high), upper_limit)
+    take_upper = (
+        banded & (i_high <= upper_limit) & (np.abs(upper - current) < np.abs(lower - current))
+    )
+    return where(take_upper, upper, lower)
+
+
+@formula
+def quasi_static_current(speed, r_load, k, r_a, v_d, rated_current, rated_power):
+    """Signed armature current (A) without inductance: ``sign(e) max(|e| - V_d, 0)/(R_a + R_L)``
+    within the ratings. ``r_load = inf`` is open circuit."""
+    emf = k * speed
+    drive = np.maximum(np.abs(emf) - v_d, 0.0)
+    magnitude = rated_current_magnitude(
+        drive, drive / (r_a + r_load), r_a, rated_current, rated_power
+    )
+    return np.sign(emf) * magnitude
+
+
+@formula
+def inductive_current_rate(speed, current, r_load, k, r_a, inductance, v_d, rated_current):
+    """di/dt (A/s) with inductance: ``L di/dt = e - V_d sign(i) - (R_a + R_L) i`` while the
+    rectifier conducts (from rest once ``|e| > V_d``); no growth past the current rating."""
+    emf = k * speed
+    direction = where(current != 0.0, np.sign(current), np.sign(emf))
+    conducting = (current != 0.0) | (np.abs(emf) > v_d)
+    rate = where(conducting, (emf - direction * v_d - (r_a + r_load) * current) / inductance, 0.0)
+    at_limit = (np.abs(current) >= rated_current) & (rate * current > 0.0)
+    return where(at_limit, 0.0, rate)
+
+
+@formula
+def machine_power_split(speed, current, current_rate, k, r_a, inductance, v_d):
+    """(torque N m, harvested W, copper W, threshold W, magnetic W) for a given current:
+    ``e i = harvested + i^2 R_a + V_d |i| + L i di/dt``."""
+    copper = r_a * current * current
+    threshold = v_d * np.abs(current)
+    magnetic = inductance * current * current_rate
+    harvested = k * speed * current - copper - threshold - magnetic
+    return k * current, harvested, copper, threshold, magnetic
+
+
 class ResistiveGenerator(FrozenModel):
     """PM DC machine into a converter presenting a load resistance R_L (short to open circuit).
 
@@ -214,30 +274,13 @@ class ResistiveGenerator(FrozenModel):
             )
         return r_load
 
-    def _rated_current(self, drive_v: FloatArray, current: FloatArray) -> FloatArray:
-        """Current magnitude (A) the converter allows, for drive voltage ``u = |e| - V_d``.
-
-        Feasible currents satisfy ``i <= rated_current_a`` and a load power
-        ``i (u - i R_a) <= rated_power_w``; the latter excludes the band between the roots
-        ``i_low < i_high`` of ``R_a i^2 - u i + P = 0``. The converter takes the feasible
-        current nearest the unlimited one by changing the resistance it presents.
-        """
-        cap = np.inf if self.rated_current_a is None else self.rated_current_a
-        lower = np.minimum(current, cap)
-        if self.rated_power_w is None:
-            return lower
-        r_a, p = self.armature_resistance_ohm, self.rated_power_w
-        disc = drive_v * drive_v - 4 * r_a * p
-        root = np.sqrt(np.maximum(disc, 0.0))
-        banded = disc > 0  # otherwise the load power can never exceed the rating
-        i_low = np.where(banded, 2 * p / (drive_v + root + 1e-300), np.inf)
-        i_high = (drive_v + root) / (2 * r_a)
-        upper_limit = np.minimum(cap, drive_v / r_a)  # short circuit bounds the current
-        lower = np.minimum(lower, i_low)
-        upper = np.clip(current, i_high, upper_limit)
-        upper_ok = banded & (i_high <= upper_limit)
-        take_upper = upper_ok & (np.abs(upper - current) < np.abs(lower - current))
-        return np.where(take_upper, upper, lower)
+    @property
+    def kernel_ratings(self) -> tuple[float, float]:
+        """(rated current A, rated power W) with inf for 'no rating', as the formulas take."""
+        return (
+            np.inf if self.rated_current_a is None else self.rated_current_a,
+            np.inf if self.rated_power_w is None else self.rated_power_w,
+        )
 
     def evaluate(
         self,
@@ -253,16 +296,17 @@ class ResistiveGenerator(FrozenModel):
         w = as_float_array(speed_rad_s, "speed_rad_s")
         r_load = self._check_load(load_resistance_ohm)
         w, r_load = np.broadcast_arrays(w, r_load)
-        emf = self.emf_constant_v_s_per_rad * w
-        drive = np.maximum(np.abs(emf) - self.threshold_voltage_v, 0.0)
-        r_a = self.armature_resistance_ohm
+        k, r_a, v_d = (
+            self.emf_constant_v_s_per_rad,
+            self.armature_resistance_ohm,
+            self.threshold_voltage_v,
+        )
+        rated_current, rated_power = self.kernel_ratings
         if self.inductance_h == 0.0:
             if current_a is not None:
                 raise ValueError("current_a is a state only for a machine with inductance_h > 0")
-            magnitude = self._rated_current(drive, drive / (r_a + r_load))
-            current = np.sign(emf) * magnitude
+            current = quasi_static_current(w, r_load, k, r_a, v_d, rated_current, rated_power)
             rate = _zeros_like(w)
-            magnetic = _zeros_like(w)
         else:
             if current_a is None:
                 raise ValueError("inductance_h > 0: pass the armature current state current_a")
@@ -272,28 +316,17 @@ class ResistiveGenerator(FrozenModel):
                     "the inductor current cannot be interrupted; use a finite load"
                 )
             current = np.broadcast_to(as_float_array(current_a, "current_a"), w.shape)
-            magnitude = np.abs(current)
-            # The rectifier conducts in the direction of the current, or of the EMF from rest.
-            direction = np.where(current != 0, np.sign(current), np.sign(emf))
-            conducting = (current != 0) | (drive > 0)
-            rate = np.where(
-                conducting,
-                (emf - direction * self.threshold_voltage_v - (r_a + r_load) * current)
-                / self.inductance_h,
-                0.0,
+            rate = inductive_current_rate(
+                w, current, r_load, k, r_a, self.inductance_h, v_d, rated_current
             )
-            # At the converter's current rating the current cannot grow further.
-            if self.rated_current_a is not None:
-                at_limit = (magnitude >= self.rated_current_a) & (rate * current > 0)
-                rate = np.where(at_limit, 0.0, rate)
-            magnetic = self.inductance_h * current * rate
-        copper = r_a * current * current
-        threshold = self.threshold_voltage_v * magnitude
-        harvested = emf * current - copper - threshold - magnetic
+        torque, harvested, copper, threshold, magnetic = machine_power_split(
+            w, current, rate, k, r_a, self.inductance_h, v_d
+        )
+        magnitude = np.abs(current)
         terminal = np.divide(harvested, magnitude, out=_zeros_like(w), where=magnitude > 0)
         return GeneratorOutput(
             current_a=current,
-            torque_nm=self.emf_constant_v_s_per_rad * current,
+            torque_nm=torque,
             terminal_voltage_v=terminal,
             harvested_power_w=harvested,
             copper_loss_w=copper,

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -28,6 +27,25 @@ from pydantic import Field, model_validator
 
 from ..config import FrozenModel
 from ._array import FloatArray, as_float_array
+from ._formula import formula
+
+
+@formula
+def arm_transmission(x, rest_separation, cos_offset, half_product):
+    """θ, g = dθ/dx and g' = dg/dx at stroke x (m) from the closure, no checks.
+
+    A pure formula on floats or arrays (also compiled into the simulator kernel):
+    ``cos θ = (y^2 + offset) / half_product`` with ``y = x + rest_separation``,
+    ``offset = (L_AB^2 + L_CD^2)/4 - L_AD^2``, ``half_product = L_AB L_CD / 2``;
+    ``g = -2 y / (half_product sin θ)``, ``g' = -2 / (half_product sin θ) - g^2 cot θ``.
+    """
+    y = x + rest_separation
+    cos_theta = np.minimum(np.maximum((y * y + cos_offset) / half_product, -1.0), 1.0)
+    theta = np.arccos(cos_theta)
+    sin_theta = np.sin(theta)
+    g = -2.0 * y / (half_product * sin_theta)
+    g_slope = -2.0 / (half_product * sin_theta) - g * g * cos_theta / sin_theta
+    return theta, g, g_slope
 
 
 class StrokeError(ValueError):
@@ -106,12 +124,11 @@ class ArmMechanism(FrozenModel):
         """True if the lower end is θ = π (g diverges there too), False if the plates meet."""
         return self._separation_low > 0.0
 
-    @cached_property
-    def _cos_coefficients(self) -> tuple[float, float]:
+    @property
+    def closure_coefficients(self) -> tuple[float, float, float]:
+        """(rest separation, cos offset, half product) for :func:`arm_transmission` (m, m^2)."""
         l_ab, l_cd, l_ad = self.upper_joint_spacing_m, self.lower_joint_spacing_m, self.rod_length_m
-        offset = (l_ab**2 + l_cd**2) / 4 - l_ad**2
-        half_product = l_ab * l_cd / 2
-        return offset, half_product
+        return self.rest_separation_m, (l_ab**2 + l_cd**2) / 4 - l_ad**2, l_ab * l_cd / 2
 
     # -- kinematics -------------------------------------------------------------------------
     def check_stroke(self, stroke_m: ArrayLike) -> FloatArray:
@@ -130,10 +147,7 @@ class ArmMechanism(FrozenModel):
 
     def angle(self, stroke_m: ArrayLike) -> FloatArray:
         """Bottom-plate angle θ(x) in rad, from the exact closure."""
-        x = self.check_stroke(stroke_m)
-        offset, half_product = self._cos_coefficients
-        y = x + self.rest_separation_m
-        return np.arccos(np.clip((y * y + offset) / half_product, -1.0, 1.0))
+        return arm_transmission(self.check_stroke(stroke_m), *self.closure_coefficients)[0]
 
     def transmission(self, stroke_m: ArrayLike) -> tuple[FloatArray, FloatArray]:
         """Return (g, g') in rad/m and rad/m^2: g = dθ/dx and its stroke derivative.
@@ -141,20 +155,16 @@ class ArmMechanism(FrozenModel):
         Differentiating the closure: ``-sin θ dθ = 2 y dy / (L_AB L_CD / 2)`` so
         ``g = -4 y / (L_AB L_CD sin θ)`` and ``g' = -4 / (L_AB L_CD sin θ) - g^2 cot θ``.
         """
-        theta = self.angle(stroke_m)
-        y = np.asarray(stroke_m, dtype=np.float64) + self.rest_separation_m
-        product = self.upper_joint_spacing_m * self.lower_joint_spacing_m
-        sin_theta = np.sin(theta)
-        g = -4.0 * y / (product * sin_theta)
-        g_slope = -4.0 / (product * sin_theta) - g * g * np.cos(theta) / sin_theta
+        _, g, g_slope = arm_transmission(self.check_stroke(stroke_m), *self.closure_coefficients)
         return g, g_slope
 
     def kinematics(
         self, stroke_m: ArrayLike, velocity_m_s: ArrayLike, acceleration_m_s2: ArrayLike
     ) -> ArmKinematics:
         """Bottom-plate angle, rate and acceleration for stroke states (x, x', x'')."""
-        theta = self.angle(stroke_m)
-        g, g_slope = self.transmission(stroke_m)
+        theta, g, g_slope = arm_transmission(
+            self.check_stroke(stroke_m), *self.closure_coefficients
+        )
         v = as_float_array(velocity_m_s, "velocity_m_s")
         a = as_float_array(acceleration_m_s2, "acceleration_m_s2")
         return ArmKinematics(

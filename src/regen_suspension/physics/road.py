@@ -1,0 +1,307 @@
+"""Road profiles: ISO 8608 random roads, deterministic obstacles and measured profiles.
+
+Every profile is generated in space, on a uniform grid of ``spacing_m``, so one realization can
+be driven at several speeds (the elevation a wheel sees at speed V is ``z(s0 + V t)``).
+
+ISO 8608 displacement PSD (one-sided, m^3 = m^2 per cycle/m):
+
+    G_d(n) = G_d(n0) (n / n0)^(-w),   n0 = 0.1 cycles/m,  w = 2 (waviness),
+
+with ``G_d(n0)`` the class's geometric mean (A 16e-6 m^3, then x4 per class up to H). A
+realization is the sum of cosines at the grid's spatial frequencies ``n_k = k / L`` inside the
+band, with amplitudes ``sqrt(2 G_d(n_k) Δn)`` and independent uniform phases, computed by one
+inverse real FFT (O(N log N)). Derivation and validation: ``docs/physics.md`` §6.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Annotated, Literal
+
+import numpy as np
+from pydantic import Field, field_validator, model_validator
+
+from ..config import FrozenModel
+from ._array import FloatArray
+
+REFERENCE_SPATIAL_FREQUENCY = 0.1  # n0 (cycles/m), ISO 8608
+ISO_CLASSES = ("A", "B", "C", "D", "E", "F", "G", "H")
+#: ISO 8608 classification band (cycles/m)
+ISO_BAND = (0.011, 2.83)
+
+
+def class_gd_n0(road_class: str) -> float:
+    """Geometric-mean G_d(n0) of an ISO 8608 class (m^3): 16e-6 x 4^k for A..H."""
+    if road_class not in ISO_CLASSES:
+        raise ValueError(
+            f"unknown road class {road_class!r}; valid classes are {', '.join(ISO_CLASSES)}"
+        )
+    return 16e-6 * 4.0 ** ISO_CLASSES.index(road_class)
+
+
+def classify(gd_n0_m3: float) -> str:
+    """ISO 8608 class of a G_d(n0) (m^3): class bounds are x0.5 and x2 of the geometric mean."""
+    if not gd_n0_m3 > 0:
+        raise ValueError(f"gd_n0_m3 must be > 0; got {gd_n0_m3}")
+    k = round(math.log(gd_n0_m3 / 16e-6, 4))
+    return ISO_CLASSES[min(max(k, 0), len(ISO_CLASSES) - 1)]
+
+
+@dataclass(frozen=True)
+class RoadProfile:
+    """Elevation on a uniform distance grid: ``elevation_m[j]`` at ``j * spacing_m``."""
+
+    spacing_m: float
+    elevation_m: FloatArray
+    description: dict = field(default_factory=dict)
+
+    @property
+    def length_m(self) -> float:
+        return (self.elevation_m.shape[-1] - 1) * self.spacing_m
+
+    @property
+    def distance_m(self) -> FloatArray:
+        return np.arange(self.elevation_m.shape[-1]) * self.spacing_m
+
+    def elevation_at(self, distance_m) -> FloatArray:
+        """Linearly interpolated elevation (m) at distances (m) inside the profile."""
+        d = np.asarray(distance_m, dtype=np.float64)
+        if np.any((d < 0) | (d > self.length_m)):
+            raise ValueError(f"distance outside the road profile [0, {self.length_m:.6g}] m")
+        return np.interp(d, self.distance_m, self.elevation_m)
+
+
+class IsoRoad(FrozenModel):
+    """An ISO 8608 random road class with its waviness and spatial band."""
+
+    kind: Literal["iso8608"] = "iso8608"
+    road_class: str = Field("C", description="ISO 8608 class A..H (geometric-mean G_d(n0))")
+    waviness: float = Field(2.0, gt=0, description="w, PSD slope exponent (ISO: 2)")
+    n_min_cycles_per_m: float = Field(ISO_BAND[0], gt=0, description="lowest spatial frequency")
+    n_max_cycles_per_m: float = Field(ISO_BAND[1], gt=0, description="highest spatial frequency")
+
+    @field_validator("road_class")
+    @classmethod
+    def _known_class(cls, value: str) -> str:
+        class_gd_n0(value)  # raises with the valid classes listed
+        return value
+
+    @model_validator(mode="after")
+    def _band(self) -> IsoRoad:
+        if self.n_max_cycles_per_m <= self.n_min_cycles_per_m:
+            raise ValueError(
+                f"n_max_cycles_per_m={self.n_max_cycles_per_m} must exceed "
+                f"n_min_cycles_per_m={self.n_min_cycles_per_m}"
+            )
+        return self
+
+    @property
+    def gd_n0_m3(self) -> float:
+        """G_d(n0) (m^3) of the class."""
+        return class_gd_n0(self.road_class)
+
+    @property
+    def default_spacing_m(self) -> float:
+        """Ten samples per shortest wavelength (m)."""
+        return 0.1 / self.n_max_cycles_per_m
+
+    def psd(self, n_cycles_per_m) -> FloatArray:
+        """One-sided displacement PSD G_d(n) (m^3) inside the band, zero outside."""
+        n = np.asarray(n_cycles_per_m, dtype=np.float64)
+        inside = (n >= self.n_min_cycles_per_m) & (n <= self.n_max_cycles_per_m)
+        safe = np.where(inside, n, REFERENCE_SPATIAL_FREQUENCY)
+        return np.where(
+            inside, self.gd_n0_m3 * (safe / REFERENCE_SPATIAL_FREQUENCY) ** -self.waviness, 0.0
+        )
+
+    def band_variance_m2(self) -> float:
+        """Elevation variance (m^2) of the band: the integral of G_d over it."""
+        n0, w = REFERENCE_SPATIAL_FREQUENCY, self.waviness
+        lo, hi = self.n_min_cycles_per_m, self.n_max_cycles_per_m
+        if w == 1.0:
+            return self.gd_n0_m3 * n0 * math.log(hi / lo)
+        return self.gd_n0_m3 * n0**w * (hi ** (1 - w) - lo ** (1 - w)) / (1 - w)
+
+    def profile(
+        self, length_m: float, rng: np.random.Generator, spacing_m: float | None = None
+    ) -> RoadProfile:
+        """One realization of at least ``length_m`` metres (seeded by ``rng``)."""
+        ds = self.default_spacing_m if spacing_m is None else spacing_m
+        _check_grid(length_m, ds)
+        if ds > 0.5 / self.n_max_cycles_per_m:
+            raise ValueError(
+                f"spacing_m={ds} cannot represent n_max_cycles_per_m={self.n_max_cycles_per_m} "
+                f"(Nyquist needs spacing <= {0.5 / self.n_max_cycles_per_m:.4g} m)"
+            )
+        points = 2 * math.ceil(length_m / ds / 2) + 2  # even, covers length_m
+        n = np.fft.rfftfreq(points, d=ds)
+        delta_n = 1.0 / (points * ds)
+        amplitude = np.sqrt(2.0 * self.psd(n) * delta_n)
+        phase = rng.uniform(0.0, 2.0 * np.pi, n.size)
+        spectrum = 0.5 * points * amplitude * np.exp(1j * phase)
+        spectrum[0] = 0.0
+        spectrum[-1] = spectrum[-1].real  # Nyquist bin must be real; it is outside the band
+        elevation = np.fft.irfft(spectrum, n=points)
+        elevation = np.append(elevation, elevation[0])  # close the period: length = points ds
+        return RoadProfile(ds, elevation, self.model_dump(mode="json"))
+
+
+class SineRoad(FrozenModel):
+    """A sinusoidal road ``A sin(2π s / λ)`` (m)."""
+
+    kind: Literal["sine"] = "sine"
+    amplitude_m: float = Field(0.01, gt=0)
+    wavelength_m: float = Field(10.0, gt=0)
+
+    def profile(self, length_m: float, spacing_m: float = 0.01) -> RoadProfile:
+        s = _grid(length_m, spacing_m)
+        z = self.amplitude_m * np.sin(2 * np.pi * s / self.wavelength_m)
+        return RoadProfile(spacing_m, z, self.model_dump(mode="json"))
+
+
+class BumpRoad(FrozenModel):
+    """A raised-cosine speed bump (height > 0) or pothole (``kind: pothole``, a dip) of
+    ``length_m`` starting at ``position_m`` on an otherwise flat road."""
+
+    kind: Literal["speed_bump", "pothole"] = "speed_bump"
+    height_m: float = Field(0.08, gt=0, description="bump height or pothole depth (m)")
+    length_m: float = Field(0.5, gt=0, description="length along the road (m)")
+    position_m: float = Field(5.0, ge=0, description="where it starts (m)")
+
+    def profile(self, length_m: float, spacing_m: float = 0.01) -> RoadProfile:
+        s = _grid(length_m, spacing_m)
+        local = (s - self.position_m) / self.length_m
+        inside = (local >= 0) & (local <= 1)
+        z = np.where(inside, 0.5 * self.height_m * (1 - np.cos(2 * np.pi * local)), 0.0)
+        sign = -1.0 if self.kind == "pothole" else 1.0
+        return RoadProfile(spacing_m, sign * z, self.model_dump(mode="json"))
+
+
+class StepRoad(FrozenModel):
+    """A step of ``height_m`` (negative: a drop) at ``position_m``, rising over
+    ``rise_length_m`` (a true step has an infinite slope, which no tyre sees)."""
+
+    kind: Literal["step"] = "step"
+    height_m: float = Field(0.05)
+    position_m: float = Field(5.0, ge=0)
+    rise_length_m: float = Field(0.02, gt=0)
+
+    @field_validator("height_m")
+    @classmethod
+    def _nonzero(cls, value: float) -> float:
+        if value == 0:
+            raise ValueError("height_m must be non-zero")
+        return value
+
+    def profile(self, length_m: float, spacing_m: float = 0.01) -> RoadProfile:
+        s = _grid(length_m, spacing_m)
+        ramp = np.clip((s - self.position_m) / self.rise_length_m, 0.0, 1.0)
+        return RoadProfile(spacing_m, self.height_m * ramp, self.model_dump(mode="json"))
+
+
+class MeasuredRoad(FrozenModel):
+    """A measured profile from a CSV file of ``distance_m, elevation_m`` rows (a header row
+    is allowed; ``#`` starts a comment). Resampled linearly onto the simulation grid."""
+
+    kind: Literal["measured"] = "measured"
+    path: Path
+
+    def read(self) -> tuple[FloatArray, FloatArray]:
+        """(distance m, elevation m), validated; errors name the file and line."""
+        return read_profile_csv(self.path)
+
+    def profile(self, length_m: float, spacing_m: float = 0.01) -> RoadProfile:
+        distance, elevation = self.read()
+        if length_m > distance[-1] - distance[0]:
+            raise ValueError(
+                f"{self.path}: the profile covers {distance[-1] - distance[0]:.6g} m, "
+                f"less than the {length_m:.6g} m needed"
+            )
+        s = _grid(length_m, spacing_m)
+        z = np.interp(s + distance[0], distance, elevation)
+        return RoadProfile(spacing_m, z, {"kind": "measured", "path": str(self.path)})
+
+
+Road = Annotated[
+    IsoRoad | SineRoad | BumpRoad | StepRoad | MeasuredRoad, Field(discriminator="kind")
+]
+
+
+def read_profile_csv(path: Path) -> tuple[FloatArray, FloatArray]:
+    """Read ``distance_m, elevation_m`` rows; raise ValueError naming the line of bad input."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as error:
+        raise ValueError(f"cannot read road profile {path}: {error.strerror}") from error
+    distance, elevation = [], []
+    for line_no, row in enumerate(csv.reader(text.splitlines()), start=1):
+        if not row or not "".join(row).strip() or row[0].lstrip().startswith("#"):
+            continue
+        if len(row) != 2:
+            raise ValueError(
+                f"{path}:{line_no}: expected 2 columns (distance_m, elevation_m), got {len(row)}"
+            )
+        try:
+            d, z = float(row[0]), float(row[1])
+        except ValueError:
+            if not distance and line_no == _first_content_line(text):
+                continue  # a header row
+            raise ValueError(f"{path}:{line_no}: not a number: {','.join(row)!r}") from None
+        if not (math.isfinite(d) and math.isfinite(z)):
+            raise ValueError(f"{path}:{line_no}: NaN or infinite value: {','.join(row)!r}")
+        if distance and d <= distance[-1]:
+            raise ValueError(
+                f"{path}:{line_no}: distance {d} does not increase (previous {distance[-1]})"
+            )
+        distance.append(d)
+        elevation.append(z)
+    if len(distance) < 2:
+        raise ValueError(f"{path}: a road profile needs at least 2 data rows")
+    return np.asarray(distance), np.asarray(elevation)
+
+
+def _first_content_line(text: str) -> int:
+    for line_no, line in enumerate(text.splitlines(), start=1):
+        if line.strip() and not line.lstrip().startswith("#"):
+            return line_no
+    return 0
+
+
+def _check_grid(length_m: float, spacing_m: float) -> None:
+    if not length_m > 0:
+        raise ValueError(f"road length_m must be > 0; got {length_m}")
+    if not spacing_m > 0:
+        raise ValueError(f"road spacing_m must be > 0; got {spacing_m}")
+
+
+def _grid(length_m: float, spacing_m: float) -> FloatArray:
+    _check_grid(length_m, spacing_m)
+    return np.arange(math.ceil(length_m / spacing_m) + 1) * spacing_m
+
+
+def estimate_psd(profile: RoadProfile, segment_m: float = 200.0) -> tuple[FloatArray, FloatArray]:
+    """Welch estimate of the one-sided displacement PSD: (n cycles/m, G_d m^3)."""
+    from scipy.signal import welch
+
+    per_segment = min(int(segment_m / profile.spacing_m), profile.elevation_m.shape[-1])
+    n, g = welch(
+        profile.elevation_m, fs=1.0 / profile.spacing_m, nperseg=per_segment, detrend="constant"
+    )
+    return n, g
+
+
+def estimate_class(profile: RoadProfile, waviness: float = 2.0) -> tuple[str, float]:
+    """Fit G_d(n0) with fixed waviness over the ISO band (mean of the Welch PSD scaled by
+    ``(n/n0)^w``) and classify it. Returns (class, G_d(n0) m^3)."""
+    n, g = estimate_psd(profile)
+    lo, hi = ISO_BAND
+    band = (n >= lo) & (n <= min(hi, 0.5 / profile.spacing_m)) & (g > 0)
+    if band.sum() < 3:
+        raise ValueError("profile too short or too coarse to classify over the ISO band")
+    scaled = g[band] * (n[band] / REFERENCE_SPATIAL_FREQUENCY) ** waviness
+    gd_n0 = float(np.mean(scaled))
+    return classify(gd_n0), gd_n0

@@ -1,0 +1,738 @@
+"""Batched, fixed-step simulator of N quarter cars, each on its own road.
+
+One compiled kernel (numba) advances every car by one control interval: an integer number of
+physics sub-steps of an explicit Runge-Kutta method, the command held (zero-order hold). The
+equations are the pure formulas of the physics modules (mechanism, generator, absorber,
+dampers, quarter car), compiled here, not written again. Alongside the state the kernel
+integrates, with the same Runge-Kutta stages, every energy flow (road input, tyre and stop
+damping, damper dissipation, harvested, copper, threshold, friction), so the energy ledger
+closes to the integrator's accuracy; it also streams the ISO 2631-1 W_k filter and the ride
+statistics sample by sample. Why numba: a single car must run a physics step in a few
+microseconds (``docs/performance.md``), far below numpy's per-call overhead.
+
+Deterministic: no randomness inside; roads and initial states come from the caller's seeds.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+import numba
+import numpy as np
+from numpy.typing import ArrayLike
+from pydantic import Field, model_validator
+
+from ..config import FrozenModel
+from ..metrics.iso2631 import filter_step, wk_discrete
+from .absorber import PaperForceModel, RegenerativeAbsorber, absorber_force_terms
+from .battery import Battery
+from .damper import HydraulicDamper, LinearDamper, digressive_damper_force
+from .generator import (
+    ResistiveGenerator,
+    inductive_current_rate,
+    machine_power_split,
+    quasi_static_current,
+)
+from .mechanism import arm_transmission
+from .quarter_car import Installation, QuarterCar, stop_elastic, stop_force, tyre_force
+from .road import RoadProfile
+
+# The pure formulas (marked @formula in their modules) are compiled into the kernel.
+_arm = arm_transmission
+_absorber_terms = absorber_force_terms
+_quasi_static_current = quasi_static_current
+_current_rate = inductive_current_rate
+_power_split = machine_power_split
+_digressive = digressive_damper_force
+_tyre = tyre_force
+_stop = stop_force
+_stop_elastic = stop_elastic
+
+# -- layouts ----------------------------------------------------------------------------------
+# per-car state: positions and velocities (m, m/s), armature current (A), energies (J)
+ZS, ZU, VS, VU, CURRENT = 0, 1, 2, 3, 4
+E_ROAD, E_TYRE, E_STOP, E_DAMPER, E_HARVESTED, E_COPPER, E_THRESHOLD, E_FRICTION = range(5, 13)
+N_STATE = 13
+ENERGY_NAMES = (
+    "road_input", "tire_damping", "end_stop_damping", "damper", "harvested", "copper",
+    "threshold", "friction",
+)  # fmt: skip
+# per-car vehicle parameters
+(V_MS, V_MU, V_KS, V_KT, V_CT, V_G, V_BUMP, V_REBOUND, V_K1, V_K3, V_CSTOP, V_MR, V_X0) = range(13)
+N_VEHICLE = 13
+# absorber kinds and parameters
+LINEAR, HYDRAULIC, RSA = 0, 1, 2
+(A_REST, A_COSOFF, A_HALFP, A_XMIN, A_XMAX, A_RATIO, A_JTOT, A_MESH, A_FC, A_CV, A_VS, A_K, A_RA,
+ A_IND, A_VD, A_IRATED, A_PRATED) = range(17)  # fmt: skip
+N_ABSORBER = 17
+# per-sample auxiliary outputs of the right-hand side
+X_AS, X_S, X_FT, X_PHARV, X_STROKE, X_CURRENT = range(6)
+N_AUX = 6
+# per-car running statistics (rectangle rule over the sub-step samples)
+(S_TIME, S_AW2, S_AW4, S_AWMAX, S_AS2, S_S2, S_SMAX, S_DF2, S_LIFTOFF, S_BUMP_HITS,
+ S_REBOUND_HITS, S_IN_BUMP, S_IN_REBOUND) = range(13)  # fmt: skip
+N_STATS = 13
+# recorded trace channels
+TRACE_NAMES = (
+    "time_s", "road_m", "body_m", "wheel_m", "deflection_m", "body_accel_m_s2",
+    "weighted_accel_m_s2", "tire_force_n", "harvested_power_w", "stroke_m",
+)  # fmt: skip
+N_TRACE = len(TRACE_NAMES)
+# per-car battery state: state of charge, energy stored (J), energy curtailed (J)
+B_SOC, B_STORED, B_CURTAILED = range(3)
+#: cars interleaved by one thread of the kernel
+CHUNK = 8
+
+RK_TABLEAUS = {
+    "rk4": (
+        [[0, 0, 0, 0], [0.5, 0, 0, 0], [0, 0.5, 0, 0], [0, 0, 1, 0]],
+        [1 / 6, 1 / 3, 1 / 3, 1 / 6],
+        [0, 0.5, 0.5, 1],
+    ),
+    "heun": ([[0, 0], [1, 0]], [0.5, 0.5], [0, 1]),
+    "euler": ([[0]], [1], [0]),
+}
+
+
+# -- kernel -----------------------------------------------------------------------------------
+@numba.njit(cache=True, error_model="numpy")
+def _road(profile, spacing, distance):
+    """Elevation (m) and slope (m/m) at a distance (m): cubic Hermite (Catmull-Rom) through
+    the samples, so the road velocity seen by the tyre is continuous."""
+    last = profile.shape[0] - 1
+    position = distance / spacing
+    j = min(max(int(position), 0), last - 1)
+    u = position - j
+    p0, p1 = profile[j], profile[j + 1]
+    m0 = 0.5 * (p1 - profile[max(j - 1, 0)]) if j > 0 else p1 - p0
+    m1 = 0.5 * (profile[min(j + 2, last)] - p0) if j + 1 < last else p1 - p0
+    u2 = u * u
+    u3 = u2 * u
+    z = (
+        (2 * u3 - 3 * u2 + 1) * p0
+        + (u3 - 2 * u2 + u) * m0
+        + (3 * u2 - 2 * u3) * p1
+        + (u3 - u2) * m1
+    )
+    dz = (
+        (6 * u2 - 6 * u) * p0
+        + (3 * u2 - 4 * u + 1) * m0
+        + (6 * u - 6 * u2) * p1
+        + (3 * u2 - 2 * u) * m1
+    )
+    return z, dz / spacing
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _absorber(kind, ap, command, x, xd, current):
+    """(inertance kg, force N, damper loss, harvested, copper, threshold, friction W,
+    current A, di/dt A/s) at absorber stroke x (m) and stroke rate xd (m/s)."""
+    if kind == LINEAR:
+        force = -command * xd
+        return 0.0, force, -force * xd, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    if kind == HYDRAULIC:
+        force = _digressive(xd, ap[0], ap[1], ap[2], ap[3], ap[4], ap[5])
+        return 0.0, force, -force * xd, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    _, g, g_slope = _arm(x, ap[A_REST], ap[A_COSOFF], ap[A_HALFP])
+    rotor_speed = ap[A_RATIO] * g * xd
+    k, r_a, v_d = ap[A_K], ap[A_RA], ap[A_VD]
+    if ap[A_IND] > 0.0:
+        i = current
+        rate = _current_rate(rotor_speed, i, command, k, r_a, ap[A_IND], v_d, ap[A_IRATED])
+    else:
+        i = _quasi_static_current(rotor_speed, command, k, r_a, v_d, ap[A_IRATED], ap[A_PRATED])
+        rate = 0.0
+    torque, harvested, copper, threshold, _ = _power_split(
+        rotor_speed, i, rate, k, r_a, ap[A_IND], v_d
+    )
+    inertance, v2, gen_force, fric_force, fric_loss = _absorber_terms(
+        g,
+        g_slope,
+        g,
+        ap[A_JTOT],
+        xd,
+        ap[A_RATIO],
+        torque,
+        ap[A_MESH],
+        ap[A_FC],
+        ap[A_CV],
+        ap[A_VS],
+    )
+    return (
+        inertance,
+        v2 + gen_force + fric_force,
+        0.0,
+        harvested,
+        copper,
+        threshold,
+        fric_loss,
+        i,
+        rate,
+    )
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _rhs(y, veh, kind, ap, command, z_road, zd_road, dy, aux):
+    """Time derivative of one car's state; fills ``aux``; returns a status code
+    (0 ok, 1 the absorber stroke left the mechanism's stroke and was held inside it)."""
+    status = 0
+    s = y[ZS] - y[ZU]
+    sd = y[VS] - y[VU]
+    mr = veh[V_MR]
+    x = veh[V_X0] + mr * s
+    if kind == RSA:
+        margin = 1e-6 * (ap[A_XMAX] - ap[A_XMIN])
+        if x <= ap[A_XMIN] + margin or x >= ap[A_XMAX] - margin:
+            status = 1
+            x = min(max(x, ap[A_XMIN] + margin), ap[A_XMAX] - margin)
+    (
+        inertance,
+        f_abs,
+        p_damper,
+        p_harv,
+        p_copper,
+        p_threshold,
+        p_friction,
+        current,
+        current_rate,
+    ) = _absorber(kind, ap, command, x, mr * sd, y[CURRENT])
+    b = mr * mr * inertance
+    f_wheel = mr * f_abs
+
+    m_s, m_u, g = veh[V_MS], veh[V_MU], veh[V_G]
+    f_spring = m_s * g - veh[V_KS] * s
+    f_stop = _stop(s, sd, veh[V_BUMP], veh[V_REBOUND], veh[V_K1], veh[V_K3], veh[V_CSTOP])
+    compression = (m_s + m_u) * g / veh[V_KT] + z_road - y[ZU]
+    compression_rate = zd_road - y[VU]
+    f_tyre = _tyre(compression, compression_rate, veh[V_KT], veh[V_CT])
+
+    q_s = -m_s * g + f_spring + f_wheel + f_stop
+    q_u = -m_u * g - f_spring - f_wheel - f_stop + f_tyre
+    det = m_s * m_u + b * (m_s + m_u)
+    a_s = ((m_u + b) * q_s + b * q_u) / det
+    a_u = (b * q_s + (m_s + b) * q_u) / det
+
+    # d/dt of the stops' elastic energy (-elastic force * s'), to separate their damping loss
+    elastic_rate = 0.0
+    if s < -veh[V_BUMP] or s > veh[V_REBOUND]:
+        _, f_elastic = _stop_elastic(s, veh[V_BUMP], veh[V_REBOUND], veh[V_K1], veh[V_K3])
+        elastic_rate = -f_elastic * sd
+    tyre_elastic_rate = veh[V_KT] * max(compression, 0.0) * compression_rate
+
+    dy[ZS] = y[VS]
+    dy[ZU] = y[VU]
+    dy[VS] = a_s
+    dy[VU] = a_u
+    dy[CURRENT] = current_rate
+    dy[E_ROAD] = f_tyre * zd_road
+    dy[E_TYRE] = f_tyre * compression_rate - tyre_elastic_rate
+    dy[E_STOP] = -f_stop * sd - elastic_rate
+    dy[E_DAMPER] = p_damper
+    dy[E_HARVESTED] = p_harv
+    dy[E_COPPER] = p_copper
+    dy[E_THRESHOLD] = p_threshold
+    dy[E_FRICTION] = p_friction
+
+    aux[X_AS] = a_s
+    aux[X_S] = s
+    aux[X_FT] = f_tyre
+    aux[X_PHARV] = p_harv
+    aux[X_STROKE] = x
+    aux[X_CURRENT] = current
+    return status
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _mechanical_energy(y, veh, kind, ap, z_road):
+    """Kinetic + potential energy (J) of one car: masses, absorber rotor train, spring,
+    gravity, tyre, stops and the armature's magnetic energy."""
+    s = y[ZS] - y[ZU]
+    sd = y[VS] - y[VU]
+    m_s, m_u, g = veh[V_MS], veh[V_MU], veh[V_G]
+    energy = 0.5 * m_s * y[VS] ** 2 + 0.5 * m_u * y[VU] ** 2
+    energy += -m_s * g * s + 0.5 * veh[V_KS] * s * s
+    energy += m_s * g * y[ZS] + m_u * g * y[ZU]
+    compression = (m_s + m_u) * g / veh[V_KT] + z_road - y[ZU]
+    energy += 0.5 * veh[V_KT] * max(compression, 0.0) ** 2
+    stop_energy, _ = _stop_elastic(s, veh[V_BUMP], veh[V_REBOUND], veh[V_K1], veh[V_K3])
+    energy += stop_energy
+    if kind == RSA:
+        x = veh[V_X0] + veh[V_MR] * s
+        margin = 1e-6 * (ap[A_XMAX] - ap[A_XMIN])
+        x = min(max(x, ap[A_XMIN] + margin), ap[A_XMAX] - margin)
+        _, gx, _ = _arm(x, ap[A_REST], ap[A_COSOFF], ap[A_HALFP])
+        omega = gx * veh[V_MR] * sd
+        energy += 0.5 * ap[A_JTOT] * omega * omega + 0.5 * ap[A_IND] * y[CURRENT] ** 2
+    return energy
+
+
+def _advance_cars(
+    y,
+    veh,
+    kind,
+    ap,
+    command,
+    road,
+    spacing,
+    distance0,
+    speed,
+    t0,
+    h,
+    n_sub,
+    rk_a,
+    rk_b,
+    rk_c,
+    wk_blocks,
+    wk_b,
+    wk_c,
+    wk_d,
+    wk_state,
+    stats,
+    battery,
+    battery_params,
+    trace,
+    record,
+    status,
+):
+    """Advance every car by ``n_sub`` physics steps. Cars are taken in chunks, the chunks in
+    parallel in the batched variant; inside a chunk the cars are interleaved stage by stage
+    so that the processor overlaps their independent arithmetic. Cars never interact, so the
+    results do not depend on chunking or threads."""
+    n_cars, n_state = y.shape
+    stages = rk_b.shape[0]
+    n_chunks = (n_cars + CHUNK - 1) // CHUNK
+    for chunk in numba.prange(n_chunks):
+        first = chunk * CHUNK
+        last = min(first + CHUNK, n_cars)
+        k = np.empty((CHUNK, stages, n_state))
+        y_stage = np.empty(n_state)
+        aux = np.empty((CHUNK, N_AUX))
+        aux_dummy = np.empty(N_AUX)
+        harvested_before = np.empty(CHUNK)
+        for c in range(last - first):
+            harvested_before[c] = y[first + c, E_HARVESTED]
+        for step in range(n_sub):
+            t = t0 + step * h
+            for st in range(stages):
+                for c in range(last - first):
+                    i = first + c
+                    for j in range(n_state):
+                        acc = y[i, j]
+                        for m in range(st):
+                            acc += h * rk_a[st, m] * k[c, m, j]
+                        y_stage[j] = acc
+                    distance = distance0[i] + speed[i] * (t + rk_c[st] * h)
+                    z_r, slope = _road(road[i], spacing, distance)
+                    out = aux[c] if st == 0 else aux_dummy
+                    code = _rhs(
+                        y_stage, veh[i], kind, ap, command[i], z_r, speed[i] * slope, k[c, st], out
+                    )
+                    if code != 0:
+                        status[i] = code
+                    if st == 0:
+                        a_w = filter_step(wk_blocks, wk_b, wk_c, wk_d, wk_state[i], aux[c, X_AS])
+                        static_load = (veh[i, V_MS] + veh[i, V_MU]) * veh[i, V_G]
+                        _accumulate(
+                            stats[i], aux[c], a_w, h, static_load, veh[i, V_BUMP], veh[i, V_REBOUND]
+                        )
+                        if record:
+                            _record(trace[i, step], t, z_r, y[i], aux[c], a_w)
+            for c in range(last - first):
+                i = first + c
+                for j in range(n_state):
+                    acc = 0.0
+                    for st in range(stages):
+                        acc += rk_b[st] * k[c, st, j]
+                    y[i, j] += h * acc
+        for c in range(last - first):
+            i = first + c
+            for j in range(n_state):
+                if not np.isfinite(y[i, j]):
+                    status[i] = 2
+            # battery (B_SOC, B_STORED, B_CURTAILED); parameters (efficiency, capacity J)
+            delivered = battery_params[0] * (y[i, E_HARVESTED] - harvested_before[c])
+            stored = min(delivered, (1.0 - battery[i, B_SOC]) * battery_params[1])
+            battery[i, B_SOC] += stored / battery_params[1]
+            battery[i, B_STORED] += stored
+            battery[i, B_CURTAILED] += delivered - stored
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _accumulate(stats, aux, a_w, h, static_load, bump_travel, rebound_travel):
+    """Ride statistics of one sample (rectangle rule over the physics samples)."""
+    s = aux[X_S]
+    stats[S_TIME] += h
+    stats[S_AW2] += a_w * a_w * h
+    stats[S_AW4] += a_w * a_w * a_w * a_w * h
+    stats[S_AWMAX] = max(stats[S_AWMAX], abs(a_w))
+    stats[S_AS2] += aux[X_AS] * aux[X_AS] * h
+    stats[S_S2] += s * s * h
+    stats[S_SMAX] = max(stats[S_SMAX], abs(s))
+    dynamic = aux[X_FT] - static_load
+    stats[S_DF2] += dynamic * dynamic * h
+    if aux[X_FT] <= 0.0:
+        stats[S_LIFTOFF] += h
+    in_bump = 1.0 if s < -bump_travel else 0.0
+    in_rebound = 1.0 if s > rebound_travel else 0.0
+    stats[S_BUMP_HITS] += max(in_bump - stats[S_IN_BUMP], 0.0)
+    stats[S_REBOUND_HITS] += max(in_rebound - stats[S_IN_REBOUND], 0.0)
+    stats[S_IN_BUMP] = in_bump
+    stats[S_IN_REBOUND] = in_rebound
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _record(row, t, z_r, y, aux, a_w):
+    row[0] = t
+    row[1] = z_r
+    row[2] = y[ZS]
+    row[3] = y[ZU]
+    row[4] = aux[X_S]
+    row[5] = aux[X_AS]
+    row[6] = a_w
+    row[7] = aux[X_FT]
+    row[8] = aux[X_PHARV]
+    row[9] = aux[X_STROKE]
+
+
+_advance_serial = numba.njit(cache=True, error_model="numpy")(_advance_cars)
+_advance_parallel = numba.njit(cache=True, error_model="numpy", parallel=True)(_advance_cars)
+#: From this many cars on, the batch is advanced on all cores.
+PARALLEL_MIN_CARS = 32
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _energies(y, veh, kind, ap, road, spacing, distance):
+    out = np.empty(y.shape[0])
+    for i in range(y.shape[0]):
+        z_r, _ = _road(road[i], spacing, distance[i])
+        out[i] = _mechanical_energy(y[i], veh[i], kind, ap, z_r)
+    return out
+
+
+# -- configuration ----------------------------------------------------------------------------
+class SimulationConfig(FrozenModel):
+    """Time stepping: physics sub-steps of ``physics_step_s`` inside each control interval."""
+
+    physics_step_s: float = Field(1e-3, gt=0, le=0.01, description="integrator step (s)")
+    control_interval_s: float = Field(1e-2, gt=0, description="command hold time (s)")
+    integrator: Literal["rk4", "heun", "euler"] = "rk4"
+
+    @model_validator(mode="after")
+    def _whole_substeps(self) -> SimulationConfig:
+        ratio = self.control_interval_s / self.physics_step_s
+        if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-9 * ratio:
+            raise ValueError(
+                f"control_interval_s={self.control_interval_s} is not a whole number of "
+                f"physics steps of physics_step_s={self.physics_step_s} (ratio {ratio:.6g})"
+            )
+        return self
+
+    @property
+    def substeps(self) -> int:
+        return round(self.control_interval_s / self.physics_step_s)
+
+
+Absorber = LinearDamper | HydraulicDamper | RegenerativeAbsorber
+
+
+def absorber_kernel_parameters(absorber: Absorber) -> tuple[int, np.ndarray]:
+    """(kind code, parameter vector) for the kernel; rejects what the simulator cannot run."""
+    if isinstance(absorber, LinearDamper):
+        return LINEAR, np.zeros(N_ABSORBER)
+    if isinstance(absorber, HydraulicDamper):
+        params = np.zeros(N_ABSORBER)
+        params[:6] = absorber.coefficients
+        return HYDRAULIC, params
+    if isinstance(absorber, RegenerativeAbsorber):
+        if isinstance(absorber.force_model, PaperForceModel):
+            raise ValueError(
+                "the paper force model is not energy-consistent and cannot drive a vehicle "
+                "model; use the physical force model"
+            )
+        gen = absorber.generator
+        if not isinstance(gen, ResistiveGenerator):
+            raise ValueError(
+                "the quarter car needs a load-controllable generator (kind 'resistive'); the "
+                "test-bench law has no load command (see calibrate_to_test_bench)"
+            )
+        mech = absorber.mechanism
+        params = np.empty(N_ABSORBER)
+        params[[A_REST, A_COSOFF, A_HALFP]] = mech.closure_coefficients
+        params[A_XMIN], params[A_XMAX] = mech.stroke_min_m, mech.stroke_max_m
+        params[A_RATIO] = absorber.gear_ratio
+        params[A_JTOT] = absorber.total_inertia_kg_m2
+        params[A_MESH] = absorber.mesh_loss_factor
+        fr = absorber.friction
+        params[A_FC] = fr.coulomb_force_n
+        params[A_CV] = fr.viscous_coefficient_n_s_per_m
+        params[A_VS] = fr.smoothing_velocity_m_s
+        params[A_K] = gen.emf_constant_v_s_per_rad
+        params[A_RA] = gen.armature_resistance_ohm
+        params[A_IND] = gen.inductance_h
+        params[A_VD] = gen.threshold_voltage_v
+        params[A_IRATED], params[A_PRATED] = gen.kernel_ratings
+        return RSA, params
+    raise TypeError(f"unknown absorber type {type(absorber).__name__}")
+
+
+def vehicle_kernel_parameters(vehicle: QuarterCar, installation: Installation) -> np.ndarray:
+    stops = vehicle.end_stops
+    out = np.empty(N_VEHICLE)
+    out[V_MS], out[V_MU] = vehicle.sprung_mass_kg, vehicle.unsprung_mass_kg
+    out[V_KS], out[V_KT] = vehicle.spring_stiffness_n_per_m, vehicle.tire_stiffness_n_per_m
+    out[V_CT], out[V_G] = vehicle.tire_damping_n_s_per_m, vehicle.gravity_m_s2
+    out[V_BUMP], out[V_REBOUND] = stops.bump_travel_m, stops.rebound_travel_m
+    out[V_K1], out[V_K3] = stops.stiffness_n_per_m, stops.cubic_stiffness_n_per_m3
+    out[V_CSTOP] = stops.damping_n_s_per_m
+    out[V_MR], out[V_X0] = installation.motion_ratio, installation.static_stroke_m
+    return out
+
+
+@dataclass(frozen=True)
+class RunSums:
+    """Cumulative per-car quantities since reset (arrays [N]); metrics are computed from it."""
+
+    duration_s: np.ndarray
+    energies_j: dict[str, np.ndarray]
+    mechanical_energy_change_j: np.ndarray
+    sum_weighted_accel_sq: np.ndarray  # ∫ a_w^2 dt (m^2/s^3)
+    sum_weighted_accel_4: np.ndarray  # ∫ a_w^4 dt
+    max_weighted_accel: np.ndarray
+    sum_body_accel_sq: np.ndarray
+    sum_deflection_sq: np.ndarray
+    max_deflection: np.ndarray
+    sum_dynamic_tire_load_sq: np.ndarray
+    liftoff_time_s: np.ndarray
+    bump_stop_hits: np.ndarray
+    rebound_stop_hits: np.ndarray
+    static_tire_load_n: np.ndarray
+    battery_soc: np.ndarray
+    battery_energy_j: np.ndarray
+    curtailed_energy_j: np.ndarray
+
+
+class StrokeLimitError(RuntimeError):
+    """The absorber's stroke reached its mechanism's singular end during a simulation."""
+
+
+class QuarterCarSimulator:
+    """N quarter cars carrying one absorber design; vehicles (and commands) may differ.
+
+    ``reset(roads, speeds)`` places each car at static equilibrium on its road; ``step(command)``
+    advances one control interval. Commands: load resistance (ohm, 0 to inf) for the RSA,
+    damping coefficient (N s/m) for the linear damper, none for the hydraulic damper.
+    """
+
+    def __init__(
+        self,
+        absorber: Absorber,
+        vehicle: QuarterCar | Sequence[QuarterCar] | None = None,
+        installation: Installation | None = None,
+        config: SimulationConfig | None = None,
+        battery: Battery | None = None,
+    ) -> None:
+        self.absorber = absorber
+        self.installation = installation or Installation()
+        self.config = config = config or SimulationConfig()
+        self.battery = battery or Battery()
+        vehicle = vehicle or QuarterCar()
+        self.vehicles = (vehicle,) if isinstance(vehicle, QuarterCar) else tuple(vehicle)
+        if not self.vehicles:
+            raise ValueError("vehicle: give a QuarterCar or a non-empty sequence of them")
+        self.kind, self.absorber_params = absorber_kernel_parameters(absorber)
+        self._check_stroke_fits()
+        rk_a, rk_b, rk_c = RK_TABLEAUS[config.integrator]
+        self._rk = (np.array(rk_a, float), np.array(rk_b, float), np.array(rk_c, float))
+        self.wk = wk_discrete(1.0 / config.physics_step_s)
+        self.n_cars = 0
+        self._zero_command = np.zeros(0)
+
+    # -- set-up ---------------------------------------------------------------------------------
+    def _check_stroke_fits(self) -> None:
+        if self.kind != RSA:
+            return
+        mech = self.absorber.mechanism
+        for vehicle in self.vehicles:
+            stops = vehicle.end_stops
+            mr, x0 = self.installation.motion_ratio, self.installation.static_stroke_m
+            lo, hi = x0 - mr * stops.bump_travel_m, x0 + mr * stops.rebound_travel_m
+            if not (mech.stroke_min_m < lo and hi < mech.stroke_max_m):
+                raise ValueError(
+                    f"the end stops map to absorber strokes [{lo:.4g}, {hi:.4g}] m, outside "
+                    f"the mechanism's stroke ({mech.stroke_min_m:.4g}, {mech.stroke_max_m:.4g})"
+                    " m: reduce the motion ratio or the travel"
+                )
+
+    def reset(
+        self,
+        roads: RoadProfile | Sequence[RoadProfile],
+        speed_m_s: float | ArrayLike,
+        start_m: float | ArrayLike = 0.0,
+    ) -> None:
+        """Place each car at rest vertically, in static equilibrium at its road's elevation."""
+        roads = [roads] if isinstance(roads, RoadProfile) else list(roads)
+        speeds = np.atleast_1d(np.asarray(speed_m_s, dtype=np.float64))
+        n = max(len(roads), speeds.size, len(self.vehicles))
+        for name, count in (
+            ("roads", len(roads)),
+            ("speed_m_s", speeds.size),
+            ("vehicle", len(self.vehicles)),
+        ):
+            if count not in (1, n):
+                raise ValueError(f"{name}: {count} values for {n} cars (give 1 or {n})")
+        if not np.all(np.isfinite(speeds)) or np.any(speeds <= 0):
+            raise ValueError(f"speed_m_s must be finite and > 0; got {speeds.tolist()}")
+        spacing = {r.spacing_m for r in roads}
+        if len(spacing) != 1:
+            raise ValueError("all roads of a batch need the same spacing_m")
+        self.spacing = spacing.pop()
+        points = max(r.elevation_m.size for r in roads)
+        self.road = np.empty((n, points))
+        self.road_length = np.empty(n)
+        for i in range(n):
+            r = roads[i if len(roads) > 1 else 0]
+            self.road[i, : r.elevation_m.size] = r.elevation_m
+            self.road[i, r.elevation_m.size :] = r.elevation_m[-1]
+            self.road_length[i] = r.length_m
+        self.speed = np.broadcast_to(speeds, (n,)).copy()
+        self.distance0 = np.broadcast_to(np.asarray(start_m, dtype=np.float64), (n,)).copy()
+        if np.any(self.distance0 < 0) or np.any(self.distance0 > self.road_length):
+            raise ValueError("start_m must lie on the road")
+        vehicles = self.vehicles if len(self.vehicles) == n else self.vehicles * n
+        self.veh = np.stack([vehicle_kernel_parameters(v, self.installation) for v in vehicles])
+        self.n_cars = n
+        self._zero_command = np.zeros(n)
+        self.time = 0.0
+        self.y = np.zeros((n, N_STATE))
+        z0 = np.array(
+            [
+                np.interp(d, np.arange(self.road.shape[1]) * self.spacing, row)
+                for d, row in zip(self.distance0, self.road, strict=True)
+            ]
+        )
+        self.y[:, ZS] = z0
+        self.y[:, ZU] = z0
+        self.wk_state = np.zeros((n, self.wk.order))
+        self.stats = np.zeros((n, N_STATS))
+        self.status = np.zeros(n, dtype=np.int64)
+        self.initial_energy = self._mechanical_energy()
+        self.battery_state = np.zeros((n, 3))
+        self.battery_state[:, B_SOC] = self.battery.initial_state_of_charge
+        self._battery_params = np.array(
+            [self.battery.converter_efficiency, self.battery.capacity_j]
+        )
+        self._static_load = np.array([v.static_tire_load_n for v in vehicles])
+        # the first time any car would run off its road
+        self._road_time_limit = float(np.min((self.road_length - self.distance0) / self.speed))
+        self._advance = _advance_parallel if n >= PARALLEL_MIN_CARS else _advance_serial
+        self._no_trace = np.zeros((1, 1, N_TRACE))
+
+    def _mechanical_energy(self) -> np.ndarray:
+        distance = self.distance0 + self.speed * self.time
+        return _energies(
+            self.y, self.veh, self.kind, self.absorber_params, self.road, self.spacing, distance
+        )
+
+    # -- stepping -------------------------------------------------------------------------------
+    def _command(self, command: float | ArrayLike | None) -> np.ndarray:
+        if self.kind == HYDRAULIC:
+            if command is not None:
+                raise ValueError("the hydraulic damper is passive: it takes no command")
+            return self._zero_command
+        if command is None:
+            raise ValueError(
+                "a command is needed: load_resistance_ohm for the RSA, damping (N s/m) for the "
+                "linear damper"
+            )
+        values = np.asarray(command, dtype=np.float64)
+        if values.shape != (self.n_cars,):
+            values = np.ascontiguousarray(np.broadcast_to(values, (self.n_cars,)))
+        if not (values >= 0.0).all() or (self._finite_command and not np.isfinite(values).all()):
+            name = "load resistance (ohm)" if self.kind == RSA else "damping (N s/m)"
+            limits = "finite and >= 0" if self._finite_command else ">= 0 (inf: open circuit)"
+            raise ValueError(f"command {name} must be {limits}; got {values.tolist()}")
+        return values
+
+    @property
+    def _finite_command(self) -> bool:
+        return self.kind == LINEAR or (self.kind == RSA and self.absorber_params[A_IND] > 0)
+
+    def step(self, command: float | ArrayLike | None = None, trace: np.ndarray | None = None):
+        """Advance all cars by one control interval holding ``command``; ``trace`` (cars,
+        substeps, channels) receives every physics sample if given."""
+        if self.n_cars == 0:
+            raise RuntimeError("call reset() before step()")
+        cmd = self._command(command)
+        n_sub, h = self.config.substeps, self.config.physics_step_s
+        t_end = self.time + n_sub * h
+        if t_end > self._road_time_limit * (1 + 1e-12):
+            i = int(np.argmin((self.road_length - self.distance0) / self.speed))
+            raise ValueError(
+                f"car {i} runs off its road at t = {self._road_time_limit:.6g} s: its profile "
+                f"is {self.road_length[i]:.6g} m long from the start at {self.distance0[i]:.6g} m"
+            )
+        rk_a, rk_b, rk_c = self._rk
+        wk = self.wk
+        self._advance(
+            self.y, self.veh, self.kind, self.absorber_params, cmd, self.road, self.spacing,
+            self.distance0, self.speed, self.time, h, n_sub, rk_a, rk_b, rk_c, wk.blocks, wk.b,
+            wk.c, wk.d, self.wk_state, self.stats, self.battery_state, self._battery_params,
+            self._no_trace if trace is None else trace, trace is not None, self.status,
+        )  # fmt: skip
+        self.time = t_end
+        if self.status.any():
+            self._raise_status()
+
+    def _raise_status(self) -> None:
+        i = int(np.flatnonzero(self.status)[0])
+        if self.status[i] == 1:
+            raise StrokeLimitError(
+                f"car {i}: the absorber stroke reached its mechanism's end before t = "
+                f"{self.time:.4g} s; the end stops are too soft for this road"
+            )
+        raise FloatingPointError(f"car {i}: non-finite state before t = {self.time:.4g} s")
+
+    def sums(self) -> RunSums:
+        st = self.stats
+        return RunSums(
+            duration_s=st[:, S_TIME].copy(),
+            energies_j={n: self.y[:, E_ROAD + k].copy() for k, n in enumerate(ENERGY_NAMES)},
+            mechanical_energy_change_j=self._mechanical_energy() - self.initial_energy,
+            sum_weighted_accel_sq=st[:, S_AW2].copy(),
+            sum_weighted_accel_4=st[:, S_AW4].copy(),
+            max_weighted_accel=st[:, S_AWMAX].copy(),
+            sum_body_accel_sq=st[:, S_AS2].copy(),
+            sum_deflection_sq=st[:, S_S2].copy(),
+            max_deflection=st[:, S_SMAX].copy(),
+            sum_dynamic_tire_load_sq=st[:, S_DF2].copy(),
+            liftoff_time_s=st[:, S_LIFTOFF].copy(),
+            bump_stop_hits=st[:, S_BUMP_HITS].copy(),
+            rebound_stop_hits=st[:, S_REBOUND_HITS].copy(),
+            static_tire_load_n=self._static_load.copy(),
+            battery_soc=self.battery_state[:, B_SOC].copy(),
+            battery_energy_j=self.battery_state[:, B_STORED].copy(),
+            curtailed_energy_j=self.battery_state[:, B_CURTAILED].copy(),
+        )
+
+    def run(
+        self, duration_s: float, command: float | ArrayLike | None = None, record: bool = False
+    ) -> tuple[RunSums, dict[str, np.ndarray] | None]:
+        """Step a whole number of control intervals covering ``duration_s`` at a fixed
+        command; optionally record every physics sample (channels :data:`TRACE_NAMES`)."""
+        if not (math.isfinite(duration_s) and duration_s > 0):
+            raise ValueError(f"duration_s must be finite and > 0; got {duration_s}")
+        steps = math.ceil(duration_s / self.config.control_interval_s - 1e-9)
+        n_sub = self.config.substeps
+        traces = np.empty((self.n_cars, steps * n_sub, N_TRACE)) if record else None
+        block = np.empty((self.n_cars, n_sub, N_TRACE)) if record else None
+        for k in range(steps):
+            self.step(command, block)
+            if record:
+                traces[:, k * n_sub : (k + 1) * n_sub] = block
+        channels = None
+        if record:
+            channels = {name: traces[:, :, j] for j, name in enumerate(TRACE_NAMES)}
+        return self.sums(), channels
