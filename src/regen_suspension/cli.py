@@ -39,3 +39,91 @@ def paper(out_dir: Path, as_json: bool) -> None:
     else:
         click.echo(table_markdown(rep))
         click.echo(f"wrote {len(written)} files to {out_dir}/")
+
+
+@main.command()
+@click.option(
+    "--absorber",
+    type=click.Choice(["linear", "hydraulic", "rsa"]),
+    default="rsa",
+    show_default=True,
+)
+@click.option(
+    "--damping", type=float, default=None, help="Linear damper coefficient (N s/m). Default 1200."
+)
+@click.option(
+    "--load-resistance",
+    type=float,
+    default=None,
+    help="RSA load resistance (ohm, 'inf' for open circuit). Default: the preset's.",
+)
+@click.option(
+    "--rsa-preset", default="vehicle", show_default=True, help="RSA design: vehicle or prototype."
+)
+@click.option("--road-class", default="C", show_default=True, help="ISO 8608 class A-H.")
+@click.option("--speed", type=float, default=20.0, show_default=True, help="m/s")
+@click.option("--duration", type=float, default=300.0, show_default=True, help="s")
+@click.option("--seed", type=int, default=0, show_default=True, help="road realization")
+@click.option("--vehicle", default="passenger", show_default=True)
+@click.option("--json", "as_json", is_flag=True, help="Print metrics, vehicle and road as JSON.")
+@click.option(
+    "--plot",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="PNG of road, acceleration, travel, tyre load and harvested power.",
+)
+def simulate(
+    absorber,
+    damping,
+    load_resistance,
+    rsa_preset,
+    road_class,
+    speed,
+    duration,
+    seed,
+    vehicle,
+    as_json,
+    plot,
+) -> None:
+    """Simulate one quarter car on an ISO 8608 road and report ISO 2631-1 comfort, travel,
+    road holding and the energy ledger."""
+    from pydantic import ValidationError
+
+    from .experiments.simulate import SimulateSpec, plot_result
+    from .experiments.simulate import simulate as run
+
+    try:
+        spec = SimulateSpec(
+            absorber=absorber, damping_n_s_per_m=damping, load_resistance_ohm=load_resistance,
+            rsa_preset=rsa_preset, road_class=road_class, speed_m_s=speed, duration_s=duration,
+            seed=seed, vehicle=vehicle,
+        )  # fmt: skip
+    except ValidationError as error:
+        raise click.UsageError(_validation_message(error)) from None
+    result = run(spec, record=plot is not None)
+    if plot is not None:
+        plot_result(result, plot)
+    if as_json:
+        click.echo(json.dumps(result.as_json(), indent=2))
+        return
+    m = result.metrics
+    click.echo(f"{absorber} on class {road_class} at {speed} m/s for {duration} s (seed {seed})")
+    for key in (
+        "weighted_rms_accel",
+        "vdv",
+        "rms_suspension_travel",
+        "max_suspension_travel",
+        "rms_dynamic_tire_load_ratio",
+        "tire_liftoff_fraction",
+        "mean_input_power_w",
+        "mean_absorber_power_w",
+        "mean_harvested_power_w",
+        "energy_balance_error",
+    ):
+        click.echo(f"  {key:<28} {m[key]:.6g}")
+
+
+def _validation_message(error) -> str:
+    return "; ".join(
+        f"{'.'.join(str(p) for p in e['loc']) or 'value'}: {e['msg']}" for e in error.errors()
+    )

@@ -50,8 +50,8 @@ def scaled_gear(linear_scale: float, stage_efficiency: float) -> EpicyclicGear:
 
 
 def vehicle_scale_rsa() -> RsaPreset:
-    """The prototype scaled to a passenger-car corner (``docs/physics.md`` §8):
-    arm lengths x5 (0.25 m, stroke +-125 mm), gears x2.5, a 2 kW-class PM machine."""
+    """The prototype scaled to a passenger-car corner (``docs/physics.md`` §8): arm lengths x5
+    (0.25 m, stroke +-125 mm) at motion ratio 0.8, gears x2.5, a 2 kW-class PM machine."""
     absorber = RegenerativeAbsorber(
         mechanism=ArmMechanism(
             upper_joint_spacing_m=0.25, lower_joint_spacing_m=0.25, rod_length_m=0.25
@@ -70,21 +70,22 @@ def vehicle_scale_rsa() -> RsaPreset:
     )
     return RsaPreset(
         absorber,
-        Installation(motion_ratio=1.0),
-        0.5,
+        Installation(motion_ratio=0.8),
+        0.3,
         "vehicle-scale RSA derived from the prototype",
     )
 
 
 def prototype_rsa() -> RsaPreset:
     """The paper's prototype (Table 1, lossless gears) with its generator replaced by the
-    resistive model calibrated to the test bench, installed at motion ratio 0.25 so that
-    +-75 mm of wheel travel uses +-18.75 mm of its +-25 mm stroke."""
+    resistive model calibrated to the test bench, installed at motion ratio 0.16 so that
+    +-75 mm of wheel travel uses +-12 mm of its +-25 mm stroke (52 % margin to the toggle,
+    as the vehicle-scale design)."""
     calibration = calibrate_to_test_bench()
     absorber = RegenerativeAbsorber(generator=calibration.generator)
     return RsaPreset(
         absorber,
-        Installation(motion_ratio=0.25),
+        Installation(motion_ratio=0.16),
         calibration.load_resistance_ohm,
         "the paper's prototype (calibrated)",
     )

@@ -34,38 +34,48 @@ def tyre_force(compression, compression_rate, k_t, c_t):
 
 
 @formula
-def stop_force(deflection, deflection_rate, bump_travel, rebound_travel, k1, k3, c):
-    """Progressive end-stop force on the deflection coordinate (N): ``k1 p + k3 p^3 + c p'``
-    for a penetration p past the bump stop (pushes s up) or the rebound stop (pulls it
-    down); never pulls the stop back."""
-    p_bump = -bump_travel - deflection
-    p_rebound = deflection - rebound_travel
-    f_bump = (k1 + k3 * p_bump * p_bump) * p_bump - c * deflection_rate
-    f_rebound = (k1 + k3 * p_rebound * p_rebound) * p_rebound + c * deflection_rate
-    bump = (p_bump > 0.0) * (f_bump > 0.0) * f_bump
-    rebound = (p_rebound > 0.0) * (f_rebound > 0.0) * f_rebound
-    return bump - rebound
+def stop_elastic(penetration, k1, k3, solid, k_solid):
+    """(force N, energy J) of one stop at a penetration (m, > 0 engaged): a progressive
+    elastomer ``k1 p + k3 p^3`` up to its solid height ``solid``, then a stiff linear contact
+    ``k_solid`` (the stop bottomed out)."""
+    p = np.maximum(penetration, 0.0)
+    soft = np.minimum(p, solid)
+    hard = p - soft
+    soft_force = (k1 + k3 * soft * soft) * soft
+    force = soft_force + k_solid * hard
+    energy = (0.5 * k1 + 0.25 * k3 * soft * soft) * soft * soft
+    energy = energy + (soft_force + 0.5 * k_solid * hard) * hard
+    return force, energy
 
 
 @formula
-def stop_elastic(deflection, bump_travel, rebound_travel, k1, k3):
-    """(elastic energy J, elastic force N along +s) of the stops at a deflection (m)."""
-    p_bump = np.maximum(-bump_travel - deflection, 0.0)
-    p_rebound = np.maximum(deflection - rebound_travel, 0.0)
-    energy = (0.5 * k1 + 0.25 * k3 * p_bump * p_bump) * p_bump * p_bump
-    energy += (0.5 * k1 + 0.25 * k3 * p_rebound * p_rebound) * p_rebound * p_rebound
-    force = (k1 + k3 * p_bump * p_bump) * p_bump - (k1 + k3 * p_rebound * p_rebound) * p_rebound
-    return energy, force
+def stop_force(deflection, deflection_rate, bump_travel, rebound_travel, k1, k3, solid, k_solid, c):
+    """End-stop force on the deflection coordinate (N): the elastic force of
+    :func:`stop_elastic` plus ``c p'`` for a penetration p past the bump stop (pushes s up) or
+    the rebound stop (pulls it down); a stop never pulls."""
+    f_bump, _ = stop_elastic(-bump_travel - deflection, k1, k3, solid, k_solid)
+    f_rebound, _ = stop_elastic(deflection - rebound_travel, k1, k3, solid, k_solid)
+    f_bump = f_bump - c * deflection_rate
+    f_rebound = f_rebound + c * deflection_rate
+    engaged_bump = deflection < -bump_travel
+    engaged_rebound = deflection > rebound_travel
+    bump = engaged_bump * (f_bump > 0.0) * f_bump
+    rebound = engaged_rebound * (f_rebound > 0.0) * f_rebound
+    return bump - rebound
 
 
 class EndStops(FrozenModel):
-    """Bump (compression) and rebound stops on the wheel deflection, progressive elastomers
-    ending in a stiff cubic term that keeps even violent hits within a few centimetres."""
+    """Bump (compression) and rebound stops on the wheel deflection: a progressive elastomer
+    (``k1 p + k3 p^3``) over ``solid_penetration_m``, then a stiff contact (the stop is solid)
+    that holds even violent hits within millimetres. ``k_solid`` is chosen so that the contact
+    mode, about ``sqrt(k_solid / 30 kg)``, stays inside RK4's stability limit at 1 ms."""
 
     bump_travel_m: float = Field(0.075, gt=0, description="compression travel to the bump stop")
     rebound_travel_m: float = Field(0.075, gt=0, description="extension travel to the stop")
     stiffness_n_per_m: float = Field(2.0e5, ge=0, description="k1, initial stiffness")
     cubic_stiffness_n_per_m3: float = Field(5.0e9, ge=0, description="k3, progression")
+    solid_penetration_m: float = Field(0.02, gt=0, description="elastomer travel to solid")
+    solid_stiffness_n_per_m: float = Field(2.0e7, ge=0, description="contact once solid")
     damping_n_s_per_m: float = Field(1000.0, ge=0, description="c while engaged")
 
 

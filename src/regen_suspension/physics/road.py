@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Literal
 
+import numba
 import numpy as np
 from pydantic import Field, field_validator, model_validator
 
@@ -48,6 +49,36 @@ def classify(gd_n0_m3: float) -> str:
         raise ValueError(f"gd_n0_m3 must be > 0; got {gd_n0_m3}")
     k = round(math.log(gd_n0_m3 / 16e-6, 4))
     return ISO_CLASSES[min(max(k, 0), len(ISO_CLASSES) - 1)]
+
+
+@numba.njit(cache=True, error_model="numpy")
+def road_sample(profile, spacing, distance):
+    """Elevation (m) and slope (m/m) at a distance (m) along a sampled profile: the cubic
+    Hermite (Catmull-Rom) curve through the samples, so that the road velocity a tyre sees,
+    ``V dz/ds``, is continuous. Clamped to the profile's ends."""
+    last = profile.shape[0] - 1
+    position = distance / spacing
+    j = min(max(int(position), 0), last - 1)
+    u = position - j
+    p0, p1 = profile[j], profile[j + 1]
+    m0 = 0.5 * (p1 - profile[j - 1]) if j > 0 else p1 - p0
+    m1 = 0.5 * (profile[min(j + 2, last)] - p0) if j + 1 < last else p1 - p0
+    u2 = u * u
+    u3 = u2 * u
+    z = (2 * u3 - 3 * u2 + 1) * p0 + (u3 - 2 * u2 + u) * m0 + (3 * u2 - 2 * u3) * p1
+    z += (u3 - u2) * m1
+    dz = (6 * u2 - 6 * u) * p0 + (3 * u2 - 4 * u + 1) * m0 + (6 * u - 6 * u2) * p1
+    dz += (3 * u2 - 2 * u) * m1
+    return z, dz / spacing
+
+
+@numba.njit(cache=True, error_model="numpy")
+def road_elevations(profiles, spacing, distances):
+    """Elevation of row i of ``profiles`` at ``distances[i]`` (m)."""
+    out = np.empty(distances.shape[0])
+    for i in range(distances.shape[0]):
+        out[i], _ = road_sample(profiles[i], spacing, distances[i])
+    return out
 
 
 @dataclass(frozen=True)

@@ -16,6 +16,7 @@ Deterministic: no randomness inside; roads and initial states come from the call
 from __future__ import annotations
 
 import math
+import types
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
@@ -38,7 +39,7 @@ from .generator import (
 )
 from .mechanism import arm_transmission
 from .quarter_car import Installation, QuarterCar, stop_elastic, stop_force, tyre_force
-from .road import RoadProfile
+from .road import RoadProfile, road_elevations, road_sample
 
 # The pure formulas (marked @formula in their modules) are compiled into the kernel.
 _arm = arm_transmission
@@ -55,14 +56,16 @@ _stop_elastic = stop_elastic
 # per-car state: positions and velocities (m, m/s), armature current (A), energies (J)
 ZS, ZU, VS, VU, CURRENT = 0, 1, 2, 3, 4
 E_ROAD, E_TYRE, E_STOP, E_DAMPER, E_HARVESTED, E_COPPER, E_THRESHOLD, E_FRICTION = range(5, 13)
-N_STATE = 13
+E_ROAD_ABS = 13  # ∫ |road power| dt: the energy throughput that scales the ledger error
+N_STATE = 14
 ENERGY_NAMES = (
     "road_input", "tire_damping", "end_stop_damping", "damper", "harvested", "copper",
     "threshold", "friction",
 )  # fmt: skip
 # per-car vehicle parameters
-(V_MS, V_MU, V_KS, V_KT, V_CT, V_G, V_BUMP, V_REBOUND, V_K1, V_K3, V_CSTOP, V_MR, V_X0) = range(13)
-N_VEHICLE = 13
+(V_MS, V_MU, V_KS, V_KT, V_CT, V_G, V_BUMP, V_REBOUND, V_K1, V_K3, V_CSTOP, V_MR, V_X0,
+ V_DELTA0, V_SOLID, V_KSOLID) = range(16)  # fmt: skip
+N_VEHICLE = 16
 # absorber kinds and parameters
 LINEAR, HYDRAULIC, RSA = 0, 1, 2
 (A_REST, A_COSOFF, A_HALFP, A_XMIN, A_XMAX, A_RATIO, A_JTOT, A_MESH, A_FC, A_CV, A_VS, A_K, A_RA,
@@ -84,48 +87,18 @@ N_TRACE = len(TRACE_NAMES)
 # per-car battery state: state of charge, energy stored (J), energy curtailed (J)
 B_SOC, B_STORED, B_CURTAILED = range(3)
 #: cars interleaved by one thread of the kernel
-CHUNK = 8
+CHUNK = 16
 
-RK_TABLEAUS = {
-    "rk4": (
-        [[0, 0, 0, 0], [0.5, 0, 0, 0], [0, 0.5, 0, 0], [0, 0, 1, 0]],
-        [1 / 6, 1 / 3, 1 / 3, 1 / 6],
-        [0, 0.5, 0.5, 1],
-    ),
-    "heun": ([[0, 0], [1, 0]], [0.5, 0.5], [0, 1]),
-    "euler": ([[0]], [1], [0]),
+#: Explicit Runge-Kutta methods whose stage k depends on stage k-1 only (so a tableau is
+#: its sub-diagonal): (stage coefficients a[k, k-1], weights b, nodes c).
+RK_METHODS = {
+    "rk4": ([0.0, 0.5, 0.5, 1.0], [1 / 6, 1 / 3, 1 / 3, 1 / 6], [0.0, 0.5, 0.5, 1.0]),
+    "heun": ([0.0, 1.0], [0.5, 0.5], [0.0, 1.0]),
+    "euler": ([0.0], [1.0], [0.0]),
 }
 
 
 # -- kernel -----------------------------------------------------------------------------------
-@numba.njit(cache=True, error_model="numpy")
-def _road(profile, spacing, distance):
-    """Elevation (m) and slope (m/m) at a distance (m): cubic Hermite (Catmull-Rom) through
-    the samples, so the road velocity seen by the tyre is continuous."""
-    last = profile.shape[0] - 1
-    position = distance / spacing
-    j = min(max(int(position), 0), last - 1)
-    u = position - j
-    p0, p1 = profile[j], profile[j + 1]
-    m0 = 0.5 * (p1 - profile[max(j - 1, 0)]) if j > 0 else p1 - p0
-    m1 = 0.5 * (profile[min(j + 2, last)] - p0) if j + 1 < last else p1 - p0
-    u2 = u * u
-    u3 = u2 * u
-    z = (
-        (2 * u3 - 3 * u2 + 1) * p0
-        + (u3 - 2 * u2 + u) * m0
-        + (3 * u2 - 2 * u3) * p1
-        + (u3 - u2) * m1
-    )
-    dz = (
-        (6 * u2 - 6 * u) * p0
-        + (3 * u2 - 4 * u + 1) * m0
-        + (6 * u - 6 * u2) * p1
-        + (3 * u2 - 2 * u) * m1
-    )
-    return z, dz / spacing
-
-
 @numba.njit(cache=True, error_model="numpy")
 def _absorber(kind, ap, command, x, xd, current):
     """(inertance kg, force N, damper loss, harvested, copper, threshold, friction W,
@@ -204,22 +177,37 @@ def _rhs(y, veh, kind, ap, command, z_road, zd_road, dy, aux):
 
     m_s, m_u, g = veh[V_MS], veh[V_MU], veh[V_G]
     f_spring = m_s * g - veh[V_KS] * s
-    f_stop = _stop(s, sd, veh[V_BUMP], veh[V_REBOUND], veh[V_K1], veh[V_K3], veh[V_CSTOP])
-    compression = (m_s + m_u) * g / veh[V_KT] + z_road - y[ZU]
+    f_stop = _stop(
+        s,
+        sd,
+        veh[V_BUMP],
+        veh[V_REBOUND],
+        veh[V_K1],
+        veh[V_K3],
+        veh[V_SOLID],
+        veh[V_KSOLID],
+        veh[V_CSTOP],
+    )
+    compression = veh[V_DELTA0] + z_road - y[ZU]
     compression_rate = zd_road - y[VU]
     f_tyre = _tyre(compression, compression_rate, veh[V_KT], veh[V_CT])
 
     q_s = -m_s * g + f_spring + f_wheel + f_stop
     q_u = -m_u * g - f_spring - f_wheel - f_stop + f_tyre
-    det = m_s * m_u + b * (m_s + m_u)
-    a_s = ((m_u + b) * q_s + b * q_u) / det
-    a_u = (b * q_s + (m_s + b) * q_u) / det
+    inv_det = 1.0 / (m_s * m_u + b * (m_s + m_u))
+    a_s = ((m_u + b) * q_s + b * q_u) * inv_det
+    a_u = (b * q_s + (m_s + b) * q_u) * inv_det
 
-    # d/dt of the stops' elastic energy (-elastic force * s'), to separate their damping loss
+    # d/dt of the stops' elastic energy, to separate their damping loss
     elastic_rate = 0.0
-    if s < -veh[V_BUMP] or s > veh[V_REBOUND]:
-        _, f_elastic = _stop_elastic(s, veh[V_BUMP], veh[V_REBOUND], veh[V_K1], veh[V_K3])
-        elastic_rate = -f_elastic * sd
+    if s < -veh[V_BUMP]:
+        f_el, _ = _stop_elastic(-veh[V_BUMP] - s, veh[V_K1], veh[V_K3], veh[V_SOLID], veh[V_KSOLID])
+        elastic_rate = -f_el * sd
+    elif s > veh[V_REBOUND]:
+        f_el, _ = _stop_elastic(
+            s - veh[V_REBOUND], veh[V_K1], veh[V_K3], veh[V_SOLID], veh[V_KSOLID]
+        )
+        elastic_rate = f_el * sd
     tyre_elastic_rate = veh[V_KT] * max(compression, 0.0) * compression_rate
 
     dy[ZS] = y[VS]
@@ -228,6 +216,7 @@ def _rhs(y, veh, kind, ap, command, z_road, zd_road, dy, aux):
     dy[VU] = a_u
     dy[CURRENT] = current_rate
     dy[E_ROAD] = f_tyre * zd_road
+    dy[E_ROAD_ABS] = abs(f_tyre * zd_road)
     dy[E_TYRE] = f_tyre * compression_rate - tyre_elastic_rate
     dy[E_STOP] = -f_stop * sd - elastic_rate
     dy[E_DAMPER] = p_damper
@@ -255,9 +244,15 @@ def _mechanical_energy(y, veh, kind, ap, z_road):
     energy = 0.5 * m_s * y[VS] ** 2 + 0.5 * m_u * y[VU] ** 2
     energy += -m_s * g * s + 0.5 * veh[V_KS] * s * s
     energy += m_s * g * y[ZS] + m_u * g * y[ZU]
-    compression = (m_s + m_u) * g / veh[V_KT] + z_road - y[ZU]
+    compression = veh[V_DELTA0] + z_road - y[ZU]
     energy += 0.5 * veh[V_KT] * max(compression, 0.0) ** 2
-    stop_energy, _ = _stop_elastic(s, veh[V_BUMP], veh[V_REBOUND], veh[V_K1], veh[V_K3])
+    _, bump_energy = _stop_elastic(
+        -veh[V_BUMP] - s, veh[V_K1], veh[V_K3], veh[V_SOLID], veh[V_KSOLID]
+    )
+    _, rebound_energy = _stop_elastic(
+        s - veh[V_REBOUND], veh[V_K1], veh[V_K3], veh[V_SOLID], veh[V_KSOLID]
+    )
+    stop_energy = bump_energy + rebound_energy
     energy += stop_energy
     if kind == RSA:
         x = veh[V_X0] + veh[V_MR] * s
@@ -312,6 +307,8 @@ def _advance_cars(
         aux = np.empty((CHUNK, N_AUX))
         aux_dummy = np.empty(N_AUX)
         harvested_before = np.empty(CHUNK)
+        road_z = np.empty(CHUNK)
+        road_slope = np.empty(CHUNK)
         for c in range(last - first):
             harvested_before[c] = y[first + c, E_HARVESTED]
         for step in range(n_sub):
@@ -319,13 +316,17 @@ def _advance_cars(
             for st in range(stages):
                 for c in range(last - first):
                     i = first + c
-                    for j in range(n_state):
-                        acc = y[i, j]
-                        for m in range(st):
-                            acc += h * rk_a[st, m] * k[c, m, j]
-                        y_stage[j] = acc
-                    distance = distance0[i] + speed[i] * (t + rk_c[st] * h)
-                    z_r, slope = _road(road[i], spacing, distance)
+                    if st == 0:
+                        for j in range(n_state):
+                            y_stage[j] = y[i, j]
+                    else:
+                        step_a = h * rk_a[st]
+                        for j in range(n_state):
+                            y_stage[j] = y[i, j] + step_a * k[c, st - 1, j]
+                    if st == 0 or rk_c[st] != rk_c[st - 1]:  # RK4's middle stages share a time
+                        distance = distance0[i] + speed[i] * (t + rk_c[st] * h)
+                        road_z[c], road_slope[c] = road_sample(road[i], spacing, distance)
+                    z_r, slope = road_z[c], road_slope[c]
                     out = aux[c] if st == 0 else aux_dummy
                     code = _rhs(
                         y_stage, veh[i], kind, ap, command[i], z_r, speed[i] * slope, k[c, st], out
@@ -397,8 +398,18 @@ def _record(row, t, z_r, y, aux, a_w):
     row[9] = aux[X_STROKE]
 
 
+def _renamed(function, name):
+    """A copy of ``function`` under another name: numba's on-disk cache is keyed by the
+    function's name, so the serial and parallel compilations need distinct names."""
+    copy = types.FunctionType(function.__code__, function.__globals__, name)
+    copy.__qualname__ = name
+    return copy
+
+
 _advance_serial = numba.njit(cache=True, error_model="numpy")(_advance_cars)
-_advance_parallel = numba.njit(cache=True, error_model="numpy", parallel=True)(_advance_cars)
+_advance_parallel = numba.njit(cache=True, error_model="numpy", parallel=True)(
+    _renamed(_advance_cars, "_advance_cars_parallel")
+)
 #: From this many cars on, the batch is advanced on all cores.
 PARALLEL_MIN_CARS = 32
 
@@ -407,7 +418,7 @@ PARALLEL_MIN_CARS = 32
 def _energies(y, veh, kind, ap, road, spacing, distance):
     out = np.empty(y.shape[0])
     for i in range(y.shape[0]):
-        z_r, _ = _road(road[i], spacing, distance[i])
+        z_r, _ = road_sample(road[i], spacing, distance[i])
         out[i] = _mechanical_energy(y[i], veh[i], kind, ap, z_r)
     return out
 
@@ -488,6 +499,8 @@ def vehicle_kernel_parameters(vehicle: QuarterCar, installation: Installation) -
     out[V_K1], out[V_K3] = stops.stiffness_n_per_m, stops.cubic_stiffness_n_per_m3
     out[V_CSTOP] = stops.damping_n_s_per_m
     out[V_MR], out[V_X0] = installation.motion_ratio, installation.static_stroke_m
+    out[V_DELTA0] = vehicle.static_tire_compression_m
+    out[V_SOLID], out[V_KSOLID] = stops.solid_penetration_m, stops.solid_stiffness_n_per_m
     return out
 
 
@@ -497,6 +510,7 @@ class RunSums:
 
     duration_s: np.ndarray
     energies_j: dict[str, np.ndarray]
+    road_energy_throughput_j: np.ndarray  # ∫ |P_road| dt
     mechanical_energy_change_j: np.ndarray
     sum_weighted_accel_sq: np.ndarray  # ∫ a_w^2 dt (m^2/s^3)
     sum_weighted_accel_4: np.ndarray  # ∫ a_w^4 dt
@@ -544,7 +558,7 @@ class QuarterCarSimulator:
             raise ValueError("vehicle: give a QuarterCar or a non-empty sequence of them")
         self.kind, self.absorber_params = absorber_kernel_parameters(absorber)
         self._check_stroke_fits()
-        rk_a, rk_b, rk_c = RK_TABLEAUS[config.integrator]
+        rk_a, rk_b, rk_c = RK_METHODS[config.integrator]
         self._rk = (np.array(rk_a, float), np.array(rk_b, float), np.array(rk_c, float))
         self.wk = wk_discrete(1.0 / config.physics_step_s)
         self.n_cars = 0
@@ -607,12 +621,7 @@ class QuarterCarSimulator:
         self._zero_command = np.zeros(n)
         self.time = 0.0
         self.y = np.zeros((n, N_STATE))
-        z0 = np.array(
-            [
-                np.interp(d, np.arange(self.road.shape[1]) * self.spacing, row)
-                for d, row in zip(self.distance0, self.road, strict=True)
-            ]
-        )
+        z0 = road_elevations(self.road, self.spacing, self.distance0)
         self.y[:, ZS] = z0
         self.y[:, ZU] = z0
         self.wk_state = np.zeros((n, self.wk.order))
@@ -700,6 +709,7 @@ class QuarterCarSimulator:
         return RunSums(
             duration_s=st[:, S_TIME].copy(),
             energies_j={n: self.y[:, E_ROAD + k].copy() for k, n in enumerate(ENERGY_NAMES)},
+            road_energy_throughput_j=self.y[:, E_ROAD_ABS].copy(),
             mechanical_energy_change_j=self._mechanical_energy() - self.initial_energy,
             sum_weighted_accel_sq=st[:, S_AW2].copy(),
             sum_weighted_accel_4=st[:, S_AW4].copy(),
