@@ -23,7 +23,9 @@ class SimulateSpec(FrozenModel):
 
     absorber: Literal["linear", "hydraulic", "rsa"] = "rsa"
     damping_n_s_per_m: float | None = Field(None, ge=0, description="linear damper only")
-    load_resistance_ohm: float | None = Field(None, ge=0, description="RSA only (inf: open)")
+    load_resistance_ohm: float | None = Field(
+        None, ge=0, allow_inf_nan=True, description="RSA only (ohm, inf: open circuit)"
+    )
     rsa_preset: str = "vehicle"
     road_class: str = "C"
     speed_m_s: float = Field(20.0, gt=0)

@@ -101,7 +101,7 @@ def passive_absorber(kind: str, damping_n_s_per_m: float | None = None):
             damping_n_s_per_m = REFERENCE_DAMPING_N_S_PER_M
         return LinearDamper(coefficient_n_s_per_m=damping_n_s_per_m)
     if kind == "hydraulic":
+        if damping_n_s_per_m is not None:
+            raise ValueError("damping_n_s_per_m applies to the linear damper only")
         return HydraulicDamper()
-    if damping_n_s_per_m is not None:
-        raise ValueError("damping_n_s_per_m applies to the linear damper only")
     raise ValueError(f"unknown passive absorber {kind!r}; valid: linear, hydraulic")

@@ -98,11 +98,15 @@ class RoadProfile:
         return np.arange(self.elevation_m.shape[-1]) * self.spacing_m
 
     def elevation_at(self, distance_m) -> FloatArray:
-        """Linearly interpolated elevation (m) at distances (m) inside the profile."""
-        d = np.asarray(distance_m, dtype=np.float64)
-        if np.any((d < 0) | (d > self.length_m)):
+        """Elevation (m) at distances (m) inside the profile, interpolated as the simulator
+        does (:func:`road_sample`); always a 1-D array."""
+        d = np.atleast_1d(np.asarray(distance_m, dtype=np.float64))
+        if not np.all(np.isfinite(d)) or np.any((d < 0) | (d > self.length_m)):
             raise ValueError(f"distance outside the road profile [0, {self.length_m:.6g}] m")
-        return np.interp(d, self.distance_m, self.elevation_m)
+        out = np.empty(d.size)
+        for k, distance in enumerate(d):
+            out[k], _ = road_sample(self.elevation_m, self.spacing_m, distance)
+        return out
 
 
 class IsoRoad(FrozenModel):

@@ -1,0 +1,172 @@
+"""Roads: ISO 8608 classes and generation, deterministic profiles, measured CSV input."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+from pydantic import ValidationError
+
+from regen_suspension.physics.road import (
+    ISO_CLASSES,
+    BumpRoad,
+    IsoRoad,
+    MeasuredRoad,
+    SineRoad,
+    StepRoad,
+    class_gd_n0,
+    classify,
+    estimate_class,
+)
+
+
+def test_class_values_are_the_iso_geometric_means():
+    expected = [16, 64, 256, 1024, 4096, 16384, 65536, 262144]
+    for road_class, value in zip(ISO_CLASSES, expected, strict=True):
+        assert class_gd_n0(road_class) == pytest.approx(value * 1e-6)
+        assert classify(value * 1e-6) == road_class
+        assert classify(value * 1e-6 * 1.9) == road_class  # bounds x0.5 .. x2
+        assert classify(value * 1e-6 * 0.55) == road_class
+
+
+def test_unknown_class_lists_the_valid_ones():
+    with pytest.raises(ValueError, match="A, B, C, D, E, F, G, H"):
+        class_gd_n0("Z")
+    with pytest.raises(ValidationError, match="valid classes are A, B"):
+        IsoRoad(road_class="c")
+
+
+def octave_band_power(n, psd, lo, hi):
+    band = (n >= lo) & (n < hi)
+    return np.trapezoid(psd[band], n[band]) if band.sum() > 1 else np.nan
+
+
+def test_generated_psd_matches_the_target_in_every_octave_band():
+    """Averaged over realizations, the elevation power in each octave band of the ISO range
+    is within 15 % of the integral of the target G_d over that band."""
+    road = IsoRoad(road_class="D")
+    length = 2000.0
+    spectra = []
+    for seed in range(8):
+        z = road.profile(length, np.random.default_rng(seed)).elevation_m[:-1]
+        spectrum = np.abs(np.fft.rfft(z)) ** 2
+        spectra.append(spectrum)
+    points = z.size
+    ds = road.default_spacing_m
+    n = np.fft.rfftfreq(points, d=ds)
+    delta_n = 1.0 / (points * ds)
+    psd = np.mean(spectra, axis=0) * 2 / (points**2 * delta_n)  # one-sided G_d estimate
+    edges = 0.011 * 2.0 ** np.arange(0, 8)  # octaves from 0.011 to 1.41 cycles/m
+    for lo, hi in itertools.pairwise(edges):
+        measured = np.sum(psd[(n >= lo) & (n < hi)]) * delta_n
+        grid = np.linspace(lo, hi, 2001)
+        target = np.trapezoid(road.psd(grid), grid)
+        assert measured == pytest.approx(target, rel=0.15), (lo, hi)
+
+
+@pytest.mark.parametrize("road_class", ISO_CLASSES)
+def test_estimated_class_is_the_requested_one(road_class):
+    profile = IsoRoad(road_class=road_class).profile(3000.0, np.random.default_rng(7))
+    estimated, gd_n0 = estimate_class(profile)
+    assert estimated == road_class
+    assert gd_n0 == pytest.approx(class_gd_n0(road_class), rel=0.25)
+
+
+def test_variance_matches_the_band_integral_and_seeds_are_reproducible():
+    road = IsoRoad(road_class="C")
+    a = road.profile(5000.0, np.random.default_rng(3))
+    b = road.profile(5000.0, np.random.default_rng(3))
+    c = road.profile(5000.0, np.random.default_rng(4))
+    assert np.array_equal(a.elevation_m, b.elevation_m)
+    assert not np.array_equal(a.elevation_m, c.elevation_m)
+    assert a.elevation_m.var() == pytest.approx(road.band_variance_m2(), rel=0.05)
+    assert a.length_m >= 5000.0
+
+
+def test_interpolation_passes_through_the_samples_with_a_continuous_slope():
+    profile = IsoRoad(road_class="B").profile(300.0, np.random.default_rng(1))
+    np.testing.assert_allclose(
+        profile.elevation_at(profile.distance_m[:100]), profile.elevation_m[:100], atol=1e-15
+    )
+    from regen_suspension.physics.road import road_sample
+
+    ds = profile.spacing_m
+    for j in (5, 50, 500):
+        _, left = road_sample(profile.elevation_m, ds, j * ds - 1e-9)
+        _, right = road_sample(profile.elevation_m, ds, j * ds + 1e-9)
+        assert right == pytest.approx(left, abs=1e-6)
+    with pytest.raises(ValueError, match="outside the road profile"):
+        profile.elevation_at(-1.0)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"n_min_cycles_per_m": 3.0}, "must exceed"),
+        ({"waviness": 0.0}, "waviness"),
+        ({"road_clas": "C"}, "road_clas"),
+    ],
+)
+def test_bad_iso_road(kwargs, message):
+    with pytest.raises(ValidationError, match=message):
+        IsoRoad(**kwargs)
+
+
+def test_bad_generation_arguments():
+    road = IsoRoad()
+    with pytest.raises(ValueError, match="length_m"):
+        road.profile(0.0, np.random.default_rng(0))
+    with pytest.raises(ValueError, match="Nyquist"):
+        road.profile(100.0, np.random.default_rng(0), spacing_m=0.5)
+
+
+def test_deterministic_profiles():
+    sine = SineRoad(amplitude_m=0.02, wavelength_m=4.0).profile(8.0, 0.01)
+    assert sine.elevation_m.max() == pytest.approx(0.02, abs=1e-6)
+    assert sine.elevation_at(1.0)[0] == pytest.approx(0.02, abs=1e-6)
+    bump = BumpRoad(height_m=0.1, length_m=0.4, position_m=2.0).profile(5.0, 0.01)
+    assert bump.elevation_at(2.2)[0] == pytest.approx(0.1, abs=1e-6)
+    assert bump.elevation_at(1.9)[0] == 0.0 and bump.elevation_at(2.5)[0] == 0.0
+    hole = BumpRoad(kind="pothole", height_m=0.05, length_m=0.6, position_m=1.0)
+    assert hole.profile(3.0, 0.01).elevation_m.min() == pytest.approx(-0.05, abs=1e-4)
+    step = StepRoad(height_m=-0.03, position_m=1.0, rise_length_m=0.02).profile(2.0, 0.005)
+    assert step.elevation_at(0.5)[0] == 0.0 and step.elevation_at(1.5)[0] == -0.03
+    with pytest.raises(ValidationError, match="height_m"):
+        StepRoad(height_m=0.0)
+
+
+def test_measured_profile_round_trip(tmp_path):
+    path = tmp_path / "road.csv"
+    s = np.linspace(0, 20, 201)
+    rows = "\n".join(f"{d},{0.01 * np.sin(d)}" for d in s)
+    path.write_text("# measured by hand\ndistance_m,elevation_m\n" + rows + "\n")
+    profile = MeasuredRoad(path=path).profile(15.0, 0.05)
+    np.testing.assert_allclose(profile.elevation_at(10.0), 0.01 * np.sin(10.0), atol=2e-5)
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        ("0,0\n1,0,3\n", r"road.csv:2: expected 2 columns"),
+        ("0,0\n1,abc\n", r"road.csv:2: not a number"),
+        ("0,0\n1,nan\n", r"road.csv:2: NaN or infinite"),
+        ("0,0\n1,0\n1,0.1\n", r"road.csv:3: distance 1.0 does not increase"),
+        ("0,0\n", "at least 2 data rows"),
+        ("x,y\nz,w\n", r"road.csv:2: not a number"),
+    ],
+)
+def test_malformed_csv_names_the_line(tmp_path, content, message):
+    path = tmp_path / "road.csv"
+    path.write_text(content)
+    with pytest.raises(ValueError, match=message):
+        MeasuredRoad(path=path).read()
+
+
+def test_measured_profile_too_short_or_missing(tmp_path):
+    path = tmp_path / "road.csv"
+    path.write_text("0,0\n1,0.01\n2,0\n")
+    with pytest.raises(ValueError, match="covers 2 m, less than"):
+        MeasuredRoad(path=path).profile(5.0)
+    with pytest.raises(ValueError, match="cannot read road profile"):
+        MeasuredRoad(path=tmp_path / "missing.csv").read()

@@ -1,0 +1,236 @@
+"""Batched quarter-car simulator: validation against exact results, the energy ledger,
+determinism, batching, robustness over ISO classes, and bad input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from pydantic import ValidationError
+
+from regen_suspension.metrics.energy import energy_metrics_from_sums
+from regen_suspension.metrics.iso2631 import wk_analog
+from regen_suspension.metrics.ride import ride_metrics_from_signals, ride_metrics_from_sums
+from regen_suspension.physics.absorber import PaperForceModel, RegenerativeAbsorber
+from regen_suspension.physics.battery import Battery
+from regen_suspension.physics.damper import HydraulicDamper, LinearDamper
+from regen_suspension.physics.presets import RSA_PRESETS, vehicle_scale_rsa
+from regen_suspension.physics.quarter_car import Installation, QuarterCar
+from regen_suspension.physics.road import ISO_CLASSES, IsoRoad, SineRoad
+from regen_suspension.physics.simulator import QuarterCarSimulator, SimulationConfig
+
+CAR = QuarterCar()
+DAMPING = 1200.0
+
+
+def iso_roads(road_class, speed, duration, seeds):
+    road = IsoRoad(road_class=road_class)
+    return [road.profile(speed * (duration + 1.0), np.random.default_rng(s)) for s in seeds]
+
+
+def exact_linear_response(road: IsoRoad, speed: float, damping: float):
+    """Stationary RMS of the linear quarter car (no tyre damping, stops and lift-off not
+    reached) by the frequency integral ∫ |H(f)|^2 S_zr(f) df over the road's band, with
+    S_zr(f) = G_d(f/V)/V. Returns (a_rms, a_w, travel, dynamic tyre load ratio)."""
+    f = np.geomspace(road.n_min_cycles_per_m * speed, road.n_max_cycles_per_m * speed, 200001)
+    w = 2 * np.pi * f
+    m_s, m_u = CAR.sprung_mass_kg, CAR.unsprung_mass_kg
+    k, k_t, c = CAR.spring_stiffness_n_per_m, CAR.tire_stiffness_n_per_m, damping
+    a11 = -(w**2) * m_s + 1j * w * c + k
+    a12 = -(1j * w * c + k)
+    a22 = -(w**2) * m_u + 1j * w * c + k + k_t
+    det = a11 * a22 - a12 * a12
+    z_s = -a12 * k_t / det  # per unit road displacement
+    z_u = a11 * k_t / det
+    s_road = road.psd(f / speed) / speed
+
+    def rms(h):
+        return np.sqrt(np.trapezoid(np.abs(h) ** 2 * s_road, f))
+
+    accel = -(w**2) * z_s
+    return (
+        rms(accel),
+        rms(accel * wk_analog(f)),
+        rms(z_s - z_u),
+        rms(k_t * (1 - z_u)) / CAR.static_tire_load_n,
+    )
+
+
+@pytest.fixture(scope="module")
+def linear_run():
+    speed, duration = 20.0, 200.0
+    sim = QuarterCarSimulator(LinearDamper(coefficient_n_s_per_m=DAMPING), vehicle=CAR)
+    sim.reset(iso_roads("C", speed, duration, seeds=range(4)), speed)
+    sums, _ = sim.run(duration, DAMPING)
+    return sums
+
+
+def test_linear_car_matches_the_exact_stationary_response(linear_run):
+    metrics = ride_metrics_from_sums(linear_run)
+    assert np.all(metrics["tire_liftoff_fraction"] < 1e-4)  # linear: contact (almost) always
+    assert np.all(metrics["bump_stop_hits"] + metrics["rebound_stop_hits"] == 0)
+    a_rms, a_w, travel, tyre = exact_linear_response(IsoRoad(road_class="C"), 20.0, DAMPING)
+    assert np.mean(metrics["rms_body_accel"]) == pytest.approx(a_rms, rel=0.03)
+    assert np.mean(metrics["weighted_rms_accel"]) == pytest.approx(a_w, rel=0.03)
+    assert np.mean(metrics["rms_suspension_travel"]) == pytest.approx(travel, rel=0.03)
+    assert np.mean(metrics["rms_dynamic_tire_load_ratio"]) == pytest.approx(tyre, rel=0.03)
+
+
+def test_dissipated_power_is_pi2_kt_gd_n0_v():
+    """Mean suspension dissipation on a w = 2 road: π² k_t G_d(n0) n0² V, whatever the
+    damper (docs/physics.md §6); the result holds for an unbounded band, so the road here
+    spans 0.005-8 cycles/m (up to 240 Hz at 30 m/s); three speeds in one batch."""
+    speeds = np.array([10.0, 20.0, 30.0])
+    duration = 100.0
+    road = IsoRoad(road_class="C", n_min_cycles_per_m=0.005, n_max_cycles_per_m=8.0)
+    sim = QuarterCarSimulator(HydraulicDamper(), vehicle=CAR)
+    sim.reset([road.profile(30.0 * 101.0, np.random.default_rng(s)) for s in (11, 12, 13)], speeds)
+    sums, _ = sim.run(duration)
+    energy = energy_metrics_from_sums(sums)
+    expected = np.pi**2 * CAR.tire_stiffness_n_per_m * 256e-6 * 0.1**2 * speeds
+    np.testing.assert_allclose(energy["mean_absorber_power_w"], expected, rtol=0.03)
+    np.testing.assert_allclose(energy["mean_input_power_w"], expected, rtol=0.03)
+
+
+def test_energy_ledger_closes_with_the_rsa_hitting_its_end_stops():
+    """Hundreds of stop hits on the elastomer; the solid contact (bottoming) is not reached
+    here: its stiffness costs accuracy at a 1 ms step (docs/validation.md)."""
+    rsa = vehicle_scale_rsa()
+    sim = QuarterCarSimulator(rsa.absorber, vehicle=CAR, installation=rsa.installation)
+    sim.reset(iso_roads("D", 20.0, 30.0, seeds=[1, 2]), 20.0)
+    sums, _ = sim.run(30.0, np.array([3.0, 5.0]))
+    assert np.all(sums.bump_stop_hits + sums.rebound_stop_hits > 20)
+    stops = CAR.end_stops
+    assert np.all(sums.max_deflection < stops.bump_travel_m + stops.solid_penetration_m)
+    energy = energy_metrics_from_sums(sums)
+    assert np.all(energy["energy_balance_error"] <= 1e-4)
+    assert np.all(energy["mean_harvested_power_w"] > 0)
+
+
+def test_streaming_metrics_equal_offline_metrics_of_the_trace():
+    rsa = vehicle_scale_rsa()
+    sim = QuarterCarSimulator(rsa.absorber, installation=rsa.installation)
+    sim.reset(iso_roads("D", 15.0, 10.0, seeds=[5]), 15.0)
+    sums, tr = sim.run(10.0, 0.5, record=True)
+    online = ride_metrics_from_sums(sums)
+    stops = CAR.end_stops
+    offline = ride_metrics_from_signals(
+        tr["body_accel_m_s2"], tr["deflection_m"], tr["tire_force_n"], CAR.static_tire_load_n,
+        1000.0, stops.bump_travel_m, stops.rebound_travel_m,
+    )  # fmt: skip
+    for key, value in offline.items():
+        np.testing.assert_allclose(online[key], value, rtol=1e-9, err_msg=key)
+    assert np.trapezoid(tr["harvested_power_w"][0], dx=1e-3) == pytest.approx(
+        sums.energies_j["harvested"][0], rel=1e-2
+    )
+
+
+def test_flat_road_keeps_static_equilibrium():
+    flat = SineRoad(amplitude_m=1e-12, wavelength_m=10.0).profile(40.0)
+    for absorber, command in ((LinearDamper(), 1000.0), (HydraulicDamper(), None)):
+        sim = QuarterCarSimulator(absorber)
+        sim.reset(flat, 10.0)
+        sim.run(2.0, command)
+        assert np.max(np.abs(sim.y[:, :4])) < 1e-9
+
+
+def test_seeded_runs_are_bit_identical_and_batches_equal_single_cars():
+    rsa = vehicle_scale_rsa()
+    roads = iso_roads("C", 20.0, 3.0, seeds=range(40))
+    loads = np.linspace(0.1, 5.0, 40)
+    vehicles = [CAR, QuarterCar(sprung_mass_kg=320.0)] * 20
+
+    def batch():
+        sim = QuarterCarSimulator(rsa.absorber, vehicle=vehicles, installation=rsa.installation)
+        sim.reset(roads, 20.0)  # 40 cars: the parallel kernel
+        sim.run(3.0, loads)
+        return sim.y.copy(), sim.sums()
+
+    (y1, s1), (y2, s2) = batch(), batch()
+    assert np.array_equal(y1, y2)
+    assert np.array_equal(s1.sum_weighted_accel_sq, s2.sum_weighted_accel_sq)
+    for i in (0, 1, 17):
+        single = QuarterCarSimulator(
+            rsa.absorber, vehicle=vehicles[i], installation=rsa.installation
+        )
+        single.reset(roads[i], 20.0)  # one car: the serial kernel
+        single.run(3.0, loads[i])
+        assert np.array_equal(single.y[0], y1[i])
+        assert single.sums().sum_weighted_accel_sq[0] == s1.sum_weighted_accel_sq[i]
+    assert not np.array_equal(y1[0], y1[1])  # vehicles differ
+
+
+def test_battery_charges_with_the_converter_efficiency():
+    rsa = vehicle_scale_rsa()
+    battery = Battery(capacity_ah=1e-3, initial_state_of_charge=0.2, converter_efficiency=0.9)
+    sim = QuarterCarSimulator(rsa.absorber, installation=rsa.installation, battery=battery)
+    sim.reset(iso_roads("C", 20.0, 12.0, seeds=[0]), 20.0)
+    sums, _ = sim.run(0.5, 0.3)
+    harvested = sums.energies_j["harvested"][0]
+    assert sums.battery_energy_j[0] == pytest.approx(0.9 * harvested)
+    assert sums.battery_soc[0] == pytest.approx(0.2 + 0.9 * harvested / battery.capacity_j)
+    sums, _ = sim.run(10.0, 0.3)  # fills the tiny battery: the rest is curtailed
+    assert sums.battery_soc[0] == pytest.approx(1.0)
+    assert sums.curtailed_energy_j[0] > 0
+    total = sums.battery_energy_j[0] + sums.curtailed_energy_j[0]
+    assert total == pytest.approx(0.9 * sums.energies_j["harvested"][0])
+
+
+@pytest.mark.parametrize("road_class", ISO_CLASSES)
+def test_no_nan_or_error_over_classes_speeds_and_loads(road_class):
+    """RSA presets at short circuit, nominal and open circuit at 5, 20 and 40 m/s, end stops
+    included: nine cars per preset in one batch."""
+    speeds = np.repeat([5.0, 20.0, 40.0], 3)
+    for name, make in RSA_PRESETS.items():
+        preset = make()
+        loads = np.tile([0.0, preset.nominal_load_resistance_ohm, np.inf], 3)
+        sim = QuarterCarSimulator(preset.absorber, installation=preset.installation)
+        sim.reset(iso_roads(road_class, 40.0, 4.0, seeds=range(9)), speeds)
+        sums, _ = sim.run(4.0, loads)
+        metrics = {**ride_metrics_from_sums(sums), **energy_metrics_from_sums(sums)}
+        for key, value in metrics.items():
+            assert np.all(np.isfinite(value)), (name, key)
+        assert np.all(np.isfinite(sim.y)), name
+
+
+def test_bad_configuration_and_commands_are_clear_errors():
+    with pytest.raises(ValidationError, match="not a whole number of physics steps"):
+        SimulationConfig(physics_step_s=1e-3, control_interval_s=0.0105)
+    with pytest.raises(ValidationError, match="physics_stepp_s"):
+        SimulationConfig(physics_stepp_s=1e-3)
+    sim = QuarterCarSimulator(LinearDamper())
+    with pytest.raises(RuntimeError, match="reset"):
+        sim.step(1000.0)
+    road = iso_roads("C", 20.0, 1.0, seeds=[0])
+    with pytest.raises(ValueError, match="speed_m_s must be finite and > 0"):
+        sim.reset(road, 0.0)
+    sim.reset(road, 20.0)
+    for bad in (np.nan, -1.0, np.inf):
+        with pytest.raises(ValueError, match="damping"):
+            sim.step(bad)
+    with pytest.raises(ValueError, match="a command is needed"):
+        sim.step()
+    with pytest.raises(ValueError, match="duration_s"):
+        sim.run(-1.0, 1000.0)
+    with pytest.raises(ValueError, match="runs off its road"):
+        sim.run(5.0, 1000.0)
+    hydraulic = QuarterCarSimulator(HydraulicDamper())
+    hydraulic.reset(road, 20.0)
+    with pytest.raises(ValueError, match="passive"):
+        hydraulic.step(1000.0)
+    rsa = vehicle_scale_rsa()
+    rsa_sim = QuarterCarSimulator(rsa.absorber, installation=rsa.installation)
+    rsa_sim.reset(road, 20.0)
+    with pytest.raises(ValueError, match="load resistance"):
+        rsa_sim.step(np.nan)
+    with pytest.raises(ValueError, match="2 values for 3 cars"):
+        rsa_sim.reset(road * 3, [20.0, 10.0])
+
+
+def test_absorbers_the_simulator_cannot_run_are_rejected():
+    with pytest.raises(ValueError, match="paper force model"):
+        QuarterCarSimulator(RegenerativeAbsorber(force_model=PaperForceModel()))
+    with pytest.raises(ValueError, match="load-controllable generator"):
+        QuarterCarSimulator(RegenerativeAbsorber())
+    rsa = vehicle_scale_rsa()
+    with pytest.raises(ValueError, match="outside the mechanism's stroke"):
+        QuarterCarSimulator(rsa.absorber, installation=Installation(motion_ratio=2.0))
