@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import itertools
-
 import numpy as np
 import pytest
 from pydantic import ValidationError
 
+from regen_suspension.experiments.validation import road_spectrum_check
 from regen_suspension.physics.road import (
     ISO_CLASSES,
     BumpRoad,
@@ -37,32 +36,13 @@ def test_unknown_class_lists_the_valid_ones():
         IsoRoad(road_class="c")
 
 
-def octave_band_power(n, psd, lo, hi):
-    band = (n >= lo) & (n < hi)
-    return np.trapezoid(psd[band], n[band]) if band.sum() > 1 else np.nan
-
-
 def test_generated_psd_matches_the_target_in_every_octave_band():
-    """Averaged over realizations, the elevation power in each octave band of the ISO range
+    """Averaged over 8 realizations, the elevation power in each octave band of the ISO range
     is within 15 % of the integral of the target G_d over that band."""
-    road = IsoRoad(road_class="D")
-    length = 2000.0
-    spectra = []
-    for seed in range(8):
-        z = road.profile(length, np.random.default_rng(seed)).elevation_m[:-1]
-        spectrum = np.abs(np.fft.rfft(z)) ** 2
-        spectra.append(spectrum)
-    points = z.size
-    ds = road.default_spacing_m
-    n = np.fft.rfftfreq(points, d=ds)
-    delta_n = 1.0 / (points * ds)
-    psd = np.mean(spectra, axis=0) * 2 / (points**2 * delta_n)  # one-sided G_d estimate
-    edges = 0.011 * 2.0 ** np.arange(0, 8)  # octaves from 0.011 to 1.41 cycles/m
-    for lo, hi in itertools.pairwise(edges):
-        measured = np.sum(psd[(n >= lo) & (n < hi)]) * delta_n
-        grid = np.linspace(lo, hi, 2001)
-        target = np.trapezoid(road.psd(grid), grid)
-        assert measured == pytest.approx(target, rel=0.15), (lo, hi)
+    rows = road_spectrum_check(realizations=8, length_m=2000.0)
+    assert len(rows) == 8
+    for row in rows:
+        assert row["simulated"] == pytest.approx(row["reference"], rel=0.15), row
 
 
 @pytest.mark.parametrize("road_class", ISO_CLASSES)

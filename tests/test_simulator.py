@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
+from regen_suspension.experiments.validation import linear_car_check, power_law_check
 from regen_suspension.metrics.energy import energy_metrics_from_sums
-from regen_suspension.metrics.iso2631 import wk_analog
 from regen_suspension.metrics.ride import ride_metrics_from_signals, ride_metrics_from_sums
 from regen_suspension.physics.absorber import PaperForceModel, RegenerativeAbsorber
 from regen_suspension.physics.battery import Battery
@@ -27,68 +27,20 @@ def iso_roads(road_class, speed, duration, seeds):
     return [road.profile(speed * (duration + 1.0), np.random.default_rng(s)) for s in seeds]
 
 
-def exact_linear_response(road: IsoRoad, speed: float, damping: float):
-    """Stationary RMS of the linear quarter car (no tyre damping, stops and lift-off not
-    reached) by the frequency integral ∫ |H(f)|^2 S_zr(f) df over the road's band, with
-    S_zr(f) = G_d(f/V)/V. Returns (a_rms, a_w, travel, dynamic tyre load ratio)."""
-    f = np.geomspace(road.n_min_cycles_per_m * speed, road.n_max_cycles_per_m * speed, 200001)
-    w = 2 * np.pi * f
-    m_s, m_u = CAR.sprung_mass_kg, CAR.unsprung_mass_kg
-    k, k_t, c = CAR.spring_stiffness_n_per_m, CAR.tire_stiffness_n_per_m, damping
-    a11 = -(w**2) * m_s + 1j * w * c + k
-    a12 = -(1j * w * c + k)
-    a22 = -(w**2) * m_u + 1j * w * c + k + k_t
-    det = a11 * a22 - a12 * a12
-    z_s = -a12 * k_t / det  # per unit road displacement
-    z_u = a11 * k_t / det
-    s_road = road.psd(f / speed) / speed
-
-    def rms(h):
-        return np.sqrt(np.trapezoid(np.abs(h) ** 2 * s_road, f))
-
-    accel = -(w**2) * z_s
-    return (
-        rms(accel),
-        rms(accel * wk_analog(f)),
-        rms(z_s - z_u),
-        rms(k_t * (1 - z_u)) / CAR.static_tire_load_n,
-    )
-
-
-@pytest.fixture(scope="module")
-def linear_run():
-    speed, duration = 20.0, 200.0
-    sim = QuarterCarSimulator(LinearDamper(coefficient_n_s_per_m=DAMPING), vehicle=CAR)
-    sim.reset(iso_roads("C", speed, duration, seeds=range(4)), speed)
-    sums, _ = sim.run(duration, DAMPING)
-    return sums
-
-
-def test_linear_car_matches_the_exact_stationary_response(linear_run):
-    metrics = ride_metrics_from_sums(linear_run)
-    assert np.all(metrics["tire_liftoff_fraction"] < 1e-4)  # linear: contact (almost) always
-    assert np.all(metrics["bump_stop_hits"] + metrics["rebound_stop_hits"] == 0)
-    a_rms, a_w, travel, tyre = exact_linear_response(IsoRoad(road_class="C"), 20.0, DAMPING)
-    assert np.mean(metrics["rms_body_accel"]) == pytest.approx(a_rms, rel=0.03)
-    assert np.mean(metrics["weighted_rms_accel"]) == pytest.approx(a_w, rel=0.03)
-    assert np.mean(metrics["rms_suspension_travel"]) == pytest.approx(travel, rel=0.03)
-    assert np.mean(metrics["rms_dynamic_tire_load_ratio"]) == pytest.approx(tyre, rel=0.03)
+def test_linear_car_matches_the_exact_stationary_response():
+    """RMS body acceleration (raw and W_k), travel and dynamic tyre load of a linear car on
+    class C at 20 m/s, 4 cars x 200 s, against the frequency integral over the same band."""
+    for row in linear_car_check(duration_s=200.0, cars=4):
+        assert row["simulated"] == pytest.approx(row["reference"], rel=0.03), row
 
 
 def test_dissipated_power_is_pi2_kt_gd_n0_v():
-    """Mean suspension dissipation on a w = 2 road: π² k_t G_d(n0) n0² V, whatever the
-    damper (docs/physics.md §6); the result holds for an unbounded band, so the road here
-    spans 0.005-8 cycles/m (up to 240 Hz at 30 m/s); three speeds in one batch."""
-    speeds = np.array([10.0, 20.0, 30.0])
-    duration = 100.0
-    road = IsoRoad(road_class="C", n_min_cycles_per_m=0.005, n_max_cycles_per_m=8.0)
-    sim = QuarterCarSimulator(HydraulicDamper(), vehicle=CAR)
-    sim.reset([road.profile(30.0 * 101.0, np.random.default_rng(s)) for s in (11, 12, 13)], speeds)
-    sums, _ = sim.run(duration)
-    energy = energy_metrics_from_sums(sums)
-    expected = np.pi**2 * CAR.tire_stiffness_n_per_m * 256e-6 * 0.1**2 * speeds
-    np.testing.assert_allclose(energy["mean_absorber_power_w"], expected, rtol=0.03)
-    np.testing.assert_allclose(energy["mean_input_power_w"], expected, rtol=0.03)
+    """Mean suspension dissipation on a w = 2 road is π² k_t G_d(n0) n0² V, whatever the
+    damper (docs/physics.md §6): three speeds in one batch, road band 0.005-8 cycles/m."""
+    rows = power_law_check(duration_s=100.0)
+    assert len(rows) == 3
+    for row in rows:
+        assert row["simulated"] == pytest.approx(row["reference"], rel=0.03), row
 
 
 def test_energy_ledger_closes_with_the_rsa_hitting_its_end_stops():

@@ -127,3 +127,26 @@ def _validation_message(error) -> str:
     return "; ".join(
         f"{'.'.join(str(p) for p in e['loc']) or 'value'}: {e['msg']}" for e in error.errors()
     )
+
+
+@main.command()
+@click.option(
+    "--out",
+    "out_dir",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=Path("experiments/validation"),
+    show_default=True,
+    help="Folder for validation.md and results.json.",
+)
+def validate(out_dir: Path) -> None:
+    """Validate the quarter-car engine against exact results (takes about a minute)."""
+    from .experiments.validation import run_validation, validation_markdown
+    from .provenance import dumps, provenance, write_atomic
+
+    results = run_validation()
+    text = validation_markdown(results)
+    meta = provenance(None)
+    footer = f"\n_regen-suspension {meta['version']}, commit {meta['git_commit']}._\n"
+    write_atomic(out_dir / "validation.md", text + footer)
+    write_atomic(out_dir / "results.json", dumps({"checks": results, "provenance": meta}))
+    click.echo(text)

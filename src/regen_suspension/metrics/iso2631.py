@@ -145,7 +145,7 @@ def wk_discrete(sample_rate_hz: float) -> DiscreteFilter:
     )  # fmt: skip
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def filter_step(blocks, b, c, d, state, u):
     """Advance one channel by one sample in place; return the output for input ``u``."""
     y = d * u

@@ -1,15 +1,18 @@
 """Marks the pure physics formulas that the simulator kernel compiles.
 
 A formula is an ordinary numpy function (called with floats or arrays by the parameter
-classes) that numba also compiles inline into the kernel when it is called from compiled code:
-the equations are written once and used in both places. Inside a formula use :func:`where`
-instead of ``np.where`` (numba's ``np.where`` turns scalars into 0-d arrays).
+classes) that numba also compiles, inlined, into the kernel when it is called from compiled
+code: the equations are written once and used in both places. Inside a formula use
+:func:`where` instead of ``np.where`` (numba's ``np.where`` turns scalars into 0-d arrays).
 """
 
 import numpy as np
 from numba import types
-from numba.extending import overload
-from numba.extending import register_jitable as formula
+from numba.extending import overload, register_jitable
+
+#: Decorator: a numpy formula that compiled callers inline at numba's IR level (which lets
+#: LLVM optimise the whole right-hand side at once: about 2x on the kernel).
+formula = register_jitable(inline="always")
 
 
 def where(condition, if_true, if_false):

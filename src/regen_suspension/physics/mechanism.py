@@ -27,25 +27,32 @@ from pydantic import Field, model_validator
 
 from ..config import FrozenModel
 from ._array import FloatArray, as_float_array
-from ._formula import formula
+from ._formula import formula, where
 
 
 @formula
-def arm_transmission(x, rest_separation, cos_offset, half_product):
-    """θ, g = dθ/dx and g' = dg/dx at stroke x (m) from the closure, no checks.
+def arm_transmission(x, rest_separation, toggle_separation, fold_term, half_product):
+    """cos θ, g = dθ/dx and g' = dg/dx at stroke x (m) from the closure, no checks.
 
-    A pure formula on floats or arrays (also compiled into the simulator kernel):
-    ``cos θ = (y^2 + offset) / half_product`` with ``y = x + rest_separation``,
-    ``offset = (L_AB^2 + L_CD^2)/4 - L_AD^2``, ``half_product = L_AB L_CD / 2``;
-    ``g = -2 y / (half_product sin θ)``, ``g' = -2 / (half_product sin θ) - g^2 cot θ``.
+    A pure formula on floats or arrays (also compiled into the simulator kernel). With the
+    plate separation ``y = x + rest_separation``, ``P = L_AB L_CD / 2``, the toggle separation
+    ``y_t = sqrt(L_AD^2 - (L_AB - L_CD)^2/4)`` and ``f = (L_AB + L_CD)^2/4 - L_AD^2``:
+
+        P (1 - cos θ) = y_t^2 - y^2 = (y_t - y)(y_t + y),    P (1 + cos θ) = y^2 + f,
+
+    factored so that neither end of the stroke loses precision (for f < 0 the second is
+    ``(y - y_f)(y + y_f)`` with the fold separation ``y_f = sqrt(-f)``). Then
+    ``g = -2 y / (P sin θ)`` and ``g' = -2 / (P sin θ) - g^2 cot θ``.
     """
     y = x + rest_separation
-    cos_theta = np.minimum(np.maximum((y * y + cos_offset) / half_product, -1.0), 1.0)
-    theta = np.arccos(cos_theta)
-    sin_theta = np.sin(theta)
-    g = -2.0 * y / (half_product * sin_theta)
-    g_slope = -2.0 / (half_product * sin_theta) - g * g * cos_theta / sin_theta
-    return theta, g, g_slope
+    one_minus = np.maximum((toggle_separation - y) * (toggle_separation + y), 0.0)
+    fold = np.sqrt(np.maximum(-fold_term, 0.0))
+    one_plus = np.maximum(where(fold_term < 0.0, (y - fold) * (y + fold), y * y + fold_term), 0.0)
+    p_cos = 0.5 * (one_plus - one_minus)  # P cos θ
+    inverse = 1.0 / np.sqrt(one_minus * one_plus)  # 1 / (P sin θ)
+    g = -2.0 * y * inverse
+    g_slope = -(2.0 + g * g * p_cos) * inverse
+    return np.minimum(np.maximum(p_cos / half_product, -1.0), 1.0), g, g_slope
 
 
 class StrokeError(ValueError):
@@ -125,10 +132,12 @@ class ArmMechanism(FrozenModel):
         return self._separation_low > 0.0
 
     @property
-    def closure_coefficients(self) -> tuple[float, float, float]:
-        """(rest separation, cos offset, half product) for :func:`arm_transmission` (m, m^2)."""
+    def closure_coefficients(self) -> tuple[float, float, float, float]:
+        """(rest separation m, toggle separation m, fold term m^2, P m^2) for
+        :func:`arm_transmission`."""
         l_ab, l_cd, l_ad = self.upper_joint_spacing_m, self.lower_joint_spacing_m, self.rod_length_m
-        return self.rest_separation_m, (l_ab**2 + l_cd**2) / 4 - l_ad**2, l_ab * l_cd / 2
+        fold_term = ((l_ab + l_cd) / 2) ** 2 - l_ad**2
+        return self.rest_separation_m, self._separation_toggle, fold_term, l_ab * l_cd / 2
 
     # -- kinematics -------------------------------------------------------------------------
     def check_stroke(self, stroke_m: ArrayLike) -> FloatArray:
@@ -147,7 +156,8 @@ class ArmMechanism(FrozenModel):
 
     def angle(self, stroke_m: ArrayLike) -> FloatArray:
         """Bottom-plate angle θ(x) in rad, from the exact closure."""
-        return arm_transmission(self.check_stroke(stroke_m), *self.closure_coefficients)[0]
+        cos_theta = arm_transmission(self.check_stroke(stroke_m), *self.closure_coefficients)[0]
+        return np.arccos(cos_theta)
 
     def transmission(self, stroke_m: ArrayLike) -> tuple[FloatArray, FloatArray]:
         """Return (g, g') in rad/m and rad/m^2: g = dθ/dx and its stroke derivative.
@@ -162,9 +172,10 @@ class ArmMechanism(FrozenModel):
         self, stroke_m: ArrayLike, velocity_m_s: ArrayLike, acceleration_m_s2: ArrayLike
     ) -> ArmKinematics:
         """Bottom-plate angle, rate and acceleration for stroke states (x, x', x'')."""
-        theta, g, g_slope = arm_transmission(
+        cos_theta, g, g_slope = arm_transmission(
             self.check_stroke(stroke_m), *self.closure_coefficients
         )
+        theta = np.arccos(cos_theta)
         v = as_float_array(velocity_m_s, "velocity_m_s")
         a = as_float_array(acceleration_m_s2, "acceleration_m_s2")
         return ArmKinematics(

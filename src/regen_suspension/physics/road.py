@@ -51,7 +51,7 @@ def classify(gd_n0_m3: float) -> str:
     return ISO_CLASSES[min(max(k, 0), len(ISO_CLASSES) - 1)]
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def road_sample(profile, spacing, distance):
     """Elevation (m) and slope (m/m) at a distance (m) along a sampled profile: the cubic
     Hermite (Catmull-Rom) curve through the samples, so that the road velocity a tyre sees,

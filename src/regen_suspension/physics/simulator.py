@@ -68,9 +68,9 @@ ENERGY_NAMES = (
 N_VEHICLE = 16
 # absorber kinds and parameters
 LINEAR, HYDRAULIC, RSA = 0, 1, 2
-(A_REST, A_COSOFF, A_HALFP, A_XMIN, A_XMAX, A_RATIO, A_JTOT, A_MESH, A_FC, A_CV, A_VS, A_K, A_RA,
- A_IND, A_VD, A_IRATED, A_PRATED) = range(17)  # fmt: skip
-N_ABSORBER = 17
+(A_REST, A_TOGGLE, A_FOLD, A_HALFP, A_XMIN, A_XMAX, A_RATIO, A_JTOT, A_MESH, A_FC, A_CV, A_VS,
+ A_K, A_RA, A_IND, A_VD, A_IRATED, A_PRATED) = range(18)  # fmt: skip
+N_ABSORBER = 18
 # per-sample auxiliary outputs of the right-hand side
 X_AS, X_S, X_FT, X_PHARV, X_STROKE, X_CURRENT = range(6)
 N_AUX = 6
@@ -99,7 +99,7 @@ RK_METHODS = {
 
 
 # -- kernel -----------------------------------------------------------------------------------
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def _absorber(kind, ap, command, x, xd, current):
     """(inertance kg, force N, damper loss, harvested, copper, threshold, friction W,
     current A, di/dt A/s) at absorber stroke x (m) and stroke rate xd (m/s)."""
@@ -109,7 +109,7 @@ def _absorber(kind, ap, command, x, xd, current):
     if kind == HYDRAULIC:
         force = _digressive(xd, ap[0], ap[1], ap[2], ap[3], ap[4], ap[5])
         return 0.0, force, -force * xd, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-    _, g, g_slope = _arm(x, ap[A_REST], ap[A_COSOFF], ap[A_HALFP])
+    _, g, g_slope = _arm(x, ap[A_REST], ap[A_TOGGLE], ap[A_FOLD], ap[A_HALFP])
     rotor_speed = ap[A_RATIO] * g * xd
     k, r_a, v_d = ap[A_K], ap[A_RA], ap[A_VD]
     if ap[A_IND] > 0.0:
@@ -147,7 +147,7 @@ def _absorber(kind, ap, command, x, xd, current):
     )
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def _rhs(y, veh, kind, ap, command, z_road, zd_road, dy, aux):
     """Time derivative of one car's state; fills ``aux``; returns a status code
     (0 ok, 1 the absorber stroke left the mechanism's stroke and was held inside it)."""
@@ -258,7 +258,7 @@ def _mechanical_energy(y, veh, kind, ap, z_road):
         x = veh[V_X0] + veh[V_MR] * s
         margin = 1e-6 * (ap[A_XMAX] - ap[A_XMIN])
         x = min(max(x, ap[A_XMIN] + margin), ap[A_XMAX] - margin)
-        _, gx, _ = _arm(x, ap[A_REST], ap[A_COSOFF], ap[A_HALFP])
+        _, gx, _ = _arm(x, ap[A_REST], ap[A_TOGGLE], ap[A_FOLD], ap[A_HALFP])
         omega = gx * veh[V_MR] * sd
         energy += 0.5 * ap[A_JTOT] * omega * omega + 0.5 * ap[A_IND] * y[CURRENT] ** 2
     return energy
@@ -303,9 +303,9 @@ def _advance_cars(
         first = chunk * CHUNK
         last = min(first + CHUNK, n_cars)
         k = np.empty((CHUNK, stages, n_state))
-        y_stage = np.empty(n_state)
+        y_stage = np.empty((CHUNK, n_state))  # one per car: no false sharing between cars
         aux = np.empty((CHUNK, N_AUX))
-        aux_dummy = np.empty(N_AUX)
+        aux_dummy = np.empty((CHUNK, N_AUX))
         harvested_before = np.empty(CHUNK)
         road_z = np.empty(CHUNK)
         road_slope = np.empty(CHUNK)
@@ -318,18 +318,26 @@ def _advance_cars(
                     i = first + c
                     if st == 0:
                         for j in range(n_state):
-                            y_stage[j] = y[i, j]
+                            y_stage[c, j] = y[i, j]
                     else:
                         step_a = h * rk_a[st]
                         for j in range(n_state):
-                            y_stage[j] = y[i, j] + step_a * k[c, st - 1, j]
+                            y_stage[c, j] = y[i, j] + step_a * k[c, st - 1, j]
                     if st == 0 or rk_c[st] != rk_c[st - 1]:  # RK4's middle stages share a time
                         distance = distance0[i] + speed[i] * (t + rk_c[st] * h)
                         road_z[c], road_slope[c] = road_sample(road[i], spacing, distance)
                     z_r, slope = road_z[c], road_slope[c]
-                    out = aux[c] if st == 0 else aux_dummy
+                    out = aux[c] if st == 0 else aux_dummy[c]
                     code = _rhs(
-                        y_stage, veh[i], kind, ap, command[i], z_r, speed[i] * slope, k[c, st], out
+                        y_stage[c],
+                        veh[i],
+                        kind,
+                        ap,
+                        command[i],
+                        z_r,
+                        speed[i] * slope,
+                        k[c, st],
+                        out,
                     )
                     if code != 0:
                         status[i] = code
@@ -361,7 +369,7 @@ def _advance_cars(
             battery[i, B_CURTAILED] += delivered - stored
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def _accumulate(stats, aux, a_w, h, static_load, bump_travel, rebound_travel):
     """Ride statistics of one sample (rectangle rule over the physics samples)."""
     s = aux[X_S]
@@ -384,7 +392,7 @@ def _accumulate(stats, aux, a_w, h, static_load, bump_travel, rebound_travel):
     stats[S_IN_REBOUND] = in_rebound
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def _record(row, t, z_r, y, aux, a_w):
     row[0] = t
     row[1] = z_r
@@ -471,7 +479,7 @@ def absorber_kernel_parameters(absorber: Absorber) -> tuple[int, np.ndarray]:
             )
         mech = absorber.mechanism
         params = np.empty(N_ABSORBER)
-        params[[A_REST, A_COSOFF, A_HALFP]] = mech.closure_coefficients
+        params[[A_REST, A_TOGGLE, A_FOLD, A_HALFP]] = mech.closure_coefficients
         params[A_XMIN], params[A_XMAX] = mech.stroke_min_m, mech.stroke_max_m
         params[A_RATIO] = absorber.gear_ratio
         params[A_JTOT] = absorber.total_inertia_kg_m2
@@ -563,6 +571,7 @@ class QuarterCarSimulator:
         self.wk = wk_discrete(1.0 / config.physics_step_s)
         self.n_cars = 0
         self._zero_command = np.zeros(0)
+        self._last_command = (None, None)
 
     # -- set-up ---------------------------------------------------------------------------------
     def _check_stroke_fits(self) -> None:
@@ -619,6 +628,7 @@ class QuarterCarSimulator:
         self.veh = np.stack([vehicle_kernel_parameters(v, self.installation) for v in vehicles])
         self.n_cars = n
         self._zero_command = np.zeros(n)
+        self._last_command = (None, None)
         self.time = 0.0
         self.y = np.zeros((n, N_STATE))
         z0 = road_elevations(self.road, self.spacing, self.distance0)
@@ -656,6 +666,8 @@ class QuarterCarSimulator:
                 "a command is needed: load_resistance_ohm for the RSA, damping (N s/m) for the "
                 "linear damper"
             )
+        if command is self._last_command[0]:  # run() holds one command object: checked once
+            return self._last_command[1]
         values = np.asarray(command, dtype=np.float64)
         if values.shape != (self.n_cars,):
             values = np.ascontiguousarray(np.broadcast_to(values, (self.n_cars,)))
@@ -663,6 +675,8 @@ class QuarterCarSimulator:
             name = "load resistance (ohm)" if self.kind == RSA else "damping (N s/m)"
             limits = "finite and >= 0" if self._finite_command else ">= 0 (inf: open circuit)"
             raise ValueError(f"command {name} must be {limits}; got {values.tolist()}")
+        if isinstance(command, float):  # immutable: safe to reuse its validated array
+            self._last_command = (command, values)
         return values
 
     @property

@@ -1,0 +1,203 @@
+"""Validation of the quarter-car engine against independent results (``regen-suspension
+validate``): exact linear response, the π² power law, road spectra and classes, the ISO W_k
+table, and the energy ledger. Each check returns rows of (quantity, simulated, reference)."""
+
+from __future__ import annotations
+
+import itertools
+from typing import Any
+
+import numpy as np
+
+from ..metrics.energy import energy_metrics_from_sums
+from ..metrics.iso2631 import WK_TABLE, rms, weighted_acceleration, wk_analog
+from ..metrics.ride import ride_metrics_from_sums
+from ..physics.damper import HydraulicDamper, LinearDamper
+from ..physics.presets import REFERENCE_DAMPING_N_S_PER_M, vehicle_scale_rsa
+from ..physics.quarter_car import QuarterCar
+from ..physics.road import ISO_CLASSES, IsoRoad, class_gd_n0, estimate_class
+from ..physics.simulator import QuarterCarSimulator
+
+
+def exact_linear_response(
+    car: QuarterCar, road: IsoRoad, speed: float, damping: float
+) -> dict[str, float]:
+    """Stationary RMS responses of the linear quarter car (tyre damping, stops and lift-off
+    neglected) by the frequency integral ``∫ |H(f)|^2 S_zr(f) df`` over the road's band, with
+    ``S_zr(f) = G_d(f/V)/V``."""
+    f = np.geomspace(road.n_min_cycles_per_m * speed, road.n_max_cycles_per_m * speed, 200001)
+    w = 2 * np.pi * f
+    m_s, m_u = car.sprung_mass_kg, car.unsprung_mass_kg
+    k, k_t, c = car.spring_stiffness_n_per_m, car.tire_stiffness_n_per_m, damping
+    a11 = -(w**2) * m_s + 1j * w * c + k
+    a12 = -(1j * w * c + k)
+    a22 = -(w**2) * m_u + 1j * w * c + k + k_t
+    det = a11 * a22 - a12 * a12
+    z_s = -a12 * k_t / det  # per unit road displacement
+    z_u = a11 * k_t / det
+    s_road = road.psd(f / speed) / speed
+
+    def band_rms(h):
+        return float(np.sqrt(np.trapezoid(np.abs(h) ** 2 * s_road, f)))
+
+    accel = -(w**2) * z_s
+    return {
+        "rms_body_accel": band_rms(accel),
+        "weighted_rms_accel": band_rms(accel * wk_analog(f)),
+        "rms_suspension_travel": band_rms(z_s - z_u),
+        "rms_dynamic_tire_load_ratio": band_rms(k_t * (1 - z_u)) / car.static_tire_load_n,
+    }
+
+
+def _roads(road: IsoRoad, length: float, seeds) -> list:
+    return [road.profile(length, np.random.default_rng(s)) for s in seeds]
+
+
+def linear_car_check(duration_s: float = 200.0, cars: int = 4) -> list[dict[str, Any]]:
+    car, road, speed, c = QuarterCar(), IsoRoad(road_class="C"), 20.0, REFERENCE_DAMPING_N_S_PER_M
+    sim = QuarterCarSimulator(LinearDamper(coefficient_n_s_per_m=c), vehicle=car)
+    sim.reset(_roads(road, speed * (duration_s + 1), range(cars)), speed)
+    sums, _ = sim.run(duration_s, c)
+    simulated = ride_metrics_from_sums(sums)
+    exact = exact_linear_response(car, road, speed, c)
+    return [
+        {"quantity": name, "simulated": float(np.mean(simulated[name])), "reference": value}
+        for name, value in exact.items()
+    ]
+
+
+def power_law_check(duration_s: float = 100.0) -> list[dict[str, Any]]:
+    """Mean suspension dissipation against π² k_t G_d(n0) n0² V (unbounded band, so the
+    road spans 0.005-8 cycles/m), with the hydraulic damper."""
+    car, speeds = QuarterCar(), np.array([10.0, 20.0, 30.0])
+    road = IsoRoad(road_class="C", n_min_cycles_per_m=0.005, n_max_cycles_per_m=8.0)
+    sim = QuarterCarSimulator(HydraulicDamper(), vehicle=car)
+    sim.reset(_roads(road, 30.0 * (duration_s + 1), (11, 12, 13)), speeds)
+    sums, _ = sim.run(duration_s)
+    dissipated = energy_metrics_from_sums(sums)["mean_absorber_power_w"]
+    expected = np.pi**2 * car.tire_stiffness_n_per_m * road.gd_n0_m3 * 0.1**2 * speeds
+    return [
+        {"quantity": f"mean dissipated power at {v:.0f} m/s (W)", "simulated": float(p),
+         "reference": float(e)}
+        for v, p, e in zip(speeds, dissipated, expected, strict=True)
+    ]  # fmt: skip
+
+
+def road_spectrum_check(realizations: int = 8, length_m: float = 2000.0) -> list[dict[str, Any]]:
+    """Elevation power per octave band (averaged over realizations) against the integral of
+    the target G_d, class D."""
+    road = IsoRoad(road_class="D")
+    spectra = []
+    for seed in range(realizations):
+        z = road.profile(length_m, np.random.default_rng(seed)).elevation_m[:-1]
+        spectra.append(np.abs(np.fft.rfft(z)) ** 2)
+    points, ds = z.size, road.default_spacing_m
+    n = np.fft.rfftfreq(points, d=ds)
+    power = np.mean(spectra, axis=0) * 2 / points**2  # per bin, one-sided
+    rows = []
+    edges = 0.011 * 2.0 ** np.arange(0, 9)
+    for lo, hi in itertools.pairwise(edges):
+        grid = np.linspace(lo, min(hi, road.n_max_cycles_per_m), 4001)
+        rows.append({
+            "quantity": f"octave {lo:.3g}-{hi:.3g} cycles/m (m^2)",
+            "simulated": float(np.sum(power[(n >= lo) & (n < hi)])),
+            "reference": float(np.trapezoid(road.psd(grid), grid)),
+        })  # fmt: skip
+    return rows
+
+
+def road_class_check(length_m: float = 3000.0) -> list[dict[str, Any]]:
+    rows = []
+    for road_class in ISO_CLASSES:
+        profile = IsoRoad(road_class=road_class).profile(length_m, np.random.default_rng(7))
+        estimated, gd = estimate_class(profile)
+        rows.append(
+            {
+                "quantity": f"class {road_class}: estimated {estimated}, G_d(n0) (m^3)",
+                "simulated": gd,
+                "reference": class_gd_n0(road_class),
+                "match": estimated == road_class,
+            }
+        )
+    return rows
+
+
+def wk_check(sample_rate_hz: float = 1000.0) -> list[dict[str, Any]]:
+    rows = []
+    for f, table in sorted(WK_TABLE.items()):
+        cycles = max(40, int(20 * f))
+        t = np.arange(int((cycles + 20 / f + 10) * sample_rate_hz / f)) / sample_rate_hz
+        y = weighted_acceleration(np.sin(2 * np.pi * f * t), sample_rate_hz)
+        gain = np.sqrt(2) * rms(y[-int(cycles * sample_rate_hz / f) :])
+        rows.append(
+            {"quantity": f"W_k at {f:g} Hz", "simulated": float(gain), "reference": table / 1000}
+        )
+    return rows
+
+
+def ledger_check(duration_s: float = 30.0) -> list[dict[str, Any]]:
+    """Energy ledger of the vehicle RSA on class D at 20 m/s, end stops hit on their
+    elastomer (loads 3 and 5 ohm) and bottoming on their solid contact (open circuit)."""
+    rsa = vehicle_scale_rsa()
+    sim = QuarterCarSimulator(rsa.absorber, installation=rsa.installation)
+    road = IsoRoad(road_class="D")
+    sim.reset(_roads(road, 20.0 * (duration_s + 1), (1, 2, 3)), 20.0)
+    loads = np.array([3.0, 5.0, np.inf])
+    sums, _ = sim.run(duration_s, loads)
+    error = energy_metrics_from_sums(sums)["energy_balance_error"]
+    rows = []
+    for load, e, hits, deflection in zip(
+        loads, error, sums.bump_stop_hits + sums.rebound_stop_hits, sums.max_deflection, strict=True
+    ):
+        rows.append(
+            {
+                "quantity": f"RSA {load:g} ohm: {hits:.0f} stop hits, max travel "
+                f"{1e3 * deflection:.1f} mm (relative ledger error)",
+                "simulated": float(e),
+                "reference": 0.0,
+            }
+        )
+    return rows
+
+
+CHECKS = {
+    "linear quarter car vs exact stationary response (class C, 20 m/s, 1200 N s/m)":
+        (linear_car_check, 0.03),
+    "mean dissipated power vs pi^2 k_t G_d(n0) n0^2 V (class C)": (power_law_check, 0.03),
+    "road elevation power per octave band (class D, 8 realizations)": (road_spectrum_check, 0.15),
+    "ISO 8608 class estimated from generated roads": (road_class_check, None),
+    "W_k gain of the streaming filter at 1 kHz vs ISO 2631-1 Table 3": (wk_check, 0.02),
+    "energy ledger with the RSA hitting its end stops (30 s)": (ledger_check, None),
+}  # fmt: skip
+
+
+def run_validation() -> dict[str, dict[str, Any]]:
+    out = {}
+    for title, (check, tolerance) in CHECKS.items():
+        rows = check()
+        for row in rows:
+            if row["reference"]:
+                row["deviation"] = row["simulated"] / row["reference"] - 1
+        out[title] = {"tolerance": tolerance, "rows": rows}
+    return out
+
+
+def validation_markdown(results: dict[str, dict[str, Any]]) -> str:
+    lines = []
+    for title, block in results.items():
+        tol = block["tolerance"]
+        lines += [
+            f"### {title}",
+            "",
+            f"Tolerance: {'±%g %%' % (100 * tol) if tol else 'see text'}",
+            "",
+            "| quantity | simulated | reference | deviation |",
+            "|---|---:|---:|---:|",
+        ]
+        for row in block["rows"]:
+            dev = f"{100 * row['deviation']:+.2f} %" if "deviation" in row else "-"
+            lines.append(
+                f"| {row['quantity']} | {row['simulated']:.5g} | {row['reference']:.5g} | {dev} |"
+            )
+        lines.append("")
+    return "\n".join(lines)
