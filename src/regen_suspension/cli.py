@@ -140,12 +140,12 @@ def _validation_message(error) -> str:
 )
 def validate(out_dir: Path) -> None:
     """Validate the quarter-car engine against exact results (takes about a minute)."""
-    from .experiments.validation import run_validation, validation_markdown
+    from .experiments.validation import CHECKS, run_validation, validation_markdown
     from .provenance import dumps, provenance, write_atomic
 
     results = run_validation()
     text = validation_markdown(results)
-    meta = provenance(None)
+    meta = provenance({"checks": {title: tol for title, (_, tol) in CHECKS.items()}})
     footer = f"\n_regen-suspension {meta['version']}, commit {meta['git_commit']}._\n"
     write_atomic(out_dir / "validation.md", text + footer)
     write_atomic(out_dir / "results.json", dumps({"checks": results, "provenance": meta}))
