@@ -154,40 +154,38 @@ def fig6_force(rep: Reproduction, path: Path) -> None:
     _save(fig, path, rep)
 
 
-def fig7_components(rep: Reproduction, path: Path) -> None:
-    """Fig. 7: mechanical (inertial) and electrical force over time."""
+def _two_models(rep: Reproduction, path: Path, series, ylabel: str, title: str) -> None:
+    """One panel per model, time on x; ``series`` is (AbsorberOutput attribute, colour,
+    label); an all-zero series (no friction in the paper model) is left out."""
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.2), sharey=True)
     for ax, (name, run) in zip(axes, _runs(rep).items(), strict=True):
-        out = run.output
-        ax.plot(run.time_s, out.mechanical_force_n, color="tab:red", label="mechanical")
-        ax.plot(run.time_s, out.generator_force_n, color="tab:blue", label="electrical")
-        if np.any(out.friction_force_n):
-            ax.plot(run.time_s, out.friction_force_n, color="0.5", label="friction")
+        for attribute, color, label in series:
+            values = getattr(run.output, attribute)
+            if np.any(values):
+                ax.plot(run.time_s, values, color=color, label=label)
         ax.set_title(MODEL_STYLE[name][1], loc="left")
         ax.set_xlabel("time (s)")
         ax.grid(alpha=0.3)
         ax.legend()
-    axes[0].set_ylabel("force (N)")
-    fig.suptitle("Mechanical and electrical force (paper Fig. 7)")
+    axes[0].set_ylabel(ylabel)
+    fig.suptitle(title)
     fig.tight_layout()
     _save(fig, path, rep)
+
+
+def fig7_components(rep: Reproduction, path: Path) -> None:
+    """Fig. 7: mechanical (inertial), electrical (and friction) force over time."""
+    series = [("mechanical_force_n", "tab:red", "mechanical"),
+              ("generator_force_n", "tab:blue", "electrical"),
+              ("friction_force_n", "0.5", "friction")]  # fmt: skip
+    _two_models(rep, path, series, "force (N)", "Mechanical and electrical force (paper Fig. 7)")
 
 
 def fig8_power(rep: Reproduction, path: Path) -> None:
     """Fig. 8: mechanical (input) and regenerative power over time."""
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.2), sharey=True)
-    for ax, (name, run) in zip(axes, _runs(rep).items(), strict=True):
-        out = run.output
-        ax.plot(run.time_s, out.input_power_w, color="tab:blue", label="mechanical (input)")
-        ax.plot(run.time_s, out.harvested_power_w, color="tab:red", label="regenerative")
-        ax.set_title(MODEL_STYLE[name][1], loc="left")
-        ax.set_xlabel("time (s)")
-        ax.grid(alpha=0.3)
-        ax.legend()
-    axes[0].set_ylabel("power (W)")
-    fig.suptitle("Mechanical and regenerative power (paper Fig. 8)")
-    fig.tight_layout()
-    _save(fig, path, rep)
+    series = [("input_power_w", "tab:blue", "mechanical (input)"),
+              ("harvested_power_w", "tab:red", "regenerative")]  # fmt: skip
+    _two_models(rep, path, series, "power (W)", "Mechanical and regenerative power (paper Fig. 8)")
 
 
 def _surface(ax: plt.Axes, sweep: SweepResult, values: np.ndarray, label: str) -> None:

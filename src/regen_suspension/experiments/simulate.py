@@ -34,18 +34,14 @@ class SimulateSpec(FrozenModel):
     vehicle: str = "passenger"
     simulation: SimulationConfig = Field(default_factory=SimulationConfig)
 
-    @field_validator("vehicle")
+    @field_validator("vehicle", "rsa_preset")
     @classmethod
-    def _known_vehicle(cls, value: str) -> str:
-        if value not in VEHICLES:
-            raise ValueError(f"unknown vehicle {value!r}; valid: {', '.join(VEHICLES)}")
-        return value
-
-    @field_validator("rsa_preset")
-    @classmethod
-    def _known_preset(cls, value: str) -> str:
-        if value not in RSA_PRESETS:
-            raise ValueError(f"unknown RSA preset {value!r}; valid: {', '.join(RSA_PRESETS)}")
+    def _known_name(cls, value: str, info) -> str:
+        table, what = (
+            (VEHICLES, "vehicle") if info.field_name == "vehicle" else (RSA_PRESETS, "RSA preset")
+        )
+        if value not in table:
+            raise ValueError(f"unknown {what} {value!r}; valid: {', '.join(table)}")
         return value
 
     @field_validator("road_class")
