@@ -72,8 +72,15 @@ LINEAR, HYDRAULIC, RSA = 0, 1, 2
  A_K, A_RA, A_IND, A_VD, A_IRATED, A_PRATED) = range(18)  # fmt: skip
 N_ABSORBER = 18
 # per-sample auxiliary outputs of the right-hand side
-X_AS, X_S, X_FT, X_PHARV, X_STROKE, X_CURRENT = range(6)
-N_AUX = 6
+X_AS, X_AU, X_S, X_SD, X_FT, X_PHARV, X_STROKE, X_CURRENT, X_ROTOR = range(9)
+N_AUX = 9
+#: channels of ``QuarterCarSimulator.sensors``: the auxiliary outputs at the end of the last
+#: control interval, then the road elevation under the tyre
+SENSOR_NAMES = (
+    "body_accel_m_s2", "wheel_accel_m_s2", "deflection_m", "deflection_rate_m_s",
+    "tire_force_n", "harvested_power_w", "stroke_m", "current_a", "rotor_speed_rad_s", "road_m",
+)  # fmt: skip
+N_SENSOR = N_AUX + 1
 # per-car running statistics (rectangle rule over the sub-step samples)
 (S_TIME, S_AW2, S_AW4, S_AWMAX, S_AS2, S_S2, S_SMAX, S_DF2, S_LIFTOFF, S_BUMP_HITS,
  S_REBOUND_HITS, S_IN_BUMP, S_IN_REBOUND) = range(13)  # fmt: skip
@@ -102,13 +109,13 @@ RK_METHODS = {
 @numba.njit(cache=True, error_model="numpy", inline="always")
 def _absorber(kind, ap, command, x, xd, current):
     """(inertance kg, force N, damper loss, harvested, copper, threshold, friction W,
-    current A, di/dt A/s) at absorber stroke x (m) and stroke rate xd (m/s)."""
+    current A, di/dt A/s, rotor speed rad/s) at absorber stroke x (m), stroke rate xd (m/s)."""
     if kind == LINEAR:
         force = -command * xd
-        return 0.0, force, -force * xd, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        return 0.0, force, -force * xd, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     if kind == HYDRAULIC:
         force = _digressive(xd, ap[0], ap[1], ap[2], ap[3], ap[4], ap[5])
-        return 0.0, force, -force * xd, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        return 0.0, force, -force * xd, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     _, g, g_slope = _arm(x, ap[A_REST], ap[A_TOGGLE], ap[A_FOLD], ap[A_HALFP])
     rotor_speed = ap[A_RATIO] * g * xd
     k, r_a, v_d = ap[A_K], ap[A_RA], ap[A_VD]
@@ -144,6 +151,7 @@ def _absorber(kind, ap, command, x, xd, current):
         fric_loss,
         i,
         rate,
+        rotor_speed,
     )
 
 
@@ -171,6 +179,7 @@ def _rhs(y, veh, kind, ap, command, z_road, zd_road, dy, aux):
         p_friction,
         current,
         current_rate,
+        rotor_speed,
     ) = _absorber(kind, ap, command, x, mr * sd, y[CURRENT])
     b = mr * mr * inertance
     f_wheel = mr * f_abs
@@ -226,7 +235,10 @@ def _rhs(y, veh, kind, ap, command, z_road, zd_road, dy, aux):
     dy[E_FRICTION] = p_friction
 
     aux[X_AS] = a_s
+    aux[X_AU] = a_u
     aux[X_S] = s
+    aux[X_SD] = sd
+    aux[X_ROTOR] = rotor_speed
     aux[X_FT] = f_tyre
     aux[X_PHARV] = p_harv
     aux[X_STROKE] = x
@@ -291,6 +303,7 @@ def _advance_cars(
     trace,
     record,
     status,
+    sensors,
 ):
     """Advance every car by ``n_sub`` physics steps. Cars are taken in chunks, the chunks in
     parallel in the batched variant; inside a chunk the cars are interleaved stage by stage
@@ -356,8 +369,14 @@ def _advance_cars(
                     for st in range(stages):
                         acc += rk_b[st] * k[c, st, j]
                     y[i, j] += h * acc
+        t_end = t0 + n_sub * h
         for c in range(last - first):
             i = first + c
+            z_r, slope = road_sample(road[i], spacing, distance0[i] + speed[i] * t_end)
+            _rhs(y[i], veh[i], kind, ap, command[i], z_r, speed[i] * slope, k[c, 0], aux[c])
+            for j in range(N_AUX):
+                sensors[i, j] = aux[c, j]
+            sensors[i, N_AUX] = z_r
             for j in range(n_state):
                 if not np.isfinite(y[i, j]):
                     status[i] = 2
@@ -637,6 +656,8 @@ class QuarterCarSimulator:
         self.wk_state = np.zeros((n, self.wk.order))
         self.stats = np.zeros((n, N_STATS))
         self.status = np.zeros(n, dtype=np.int64)
+        #: sensor values at the end of the last interval (channels SENSOR_NAMES)
+        self.sensors = np.zeros((n, N_SENSOR))
         self.initial_energy = self._mechanical_energy()
         self.battery_state = np.zeros((n, 3))
         self.battery_state[:, B_SOC] = self.battery.initial_state_of_charge
@@ -648,6 +669,7 @@ class QuarterCarSimulator:
         self._road_time_limit = float(np.min((self.road_length - self.distance0) / self.speed))
         self._advance = _advance_parallel if n >= PARALLEL_MIN_CARS else _advance_serial
         self._no_trace = np.zeros((1, 1, N_TRACE))
+        self._kernel(self._zero_command, 0, None)  # zero steps: fills the sensors at rest
 
     def _mechanical_energy(self) -> np.ndarray:
         distance = self.distance0 + self.speed * self.time
@@ -697,17 +719,22 @@ class QuarterCarSimulator:
                 f"car {i} runs off its road at t = {self._road_time_limit:.6g} s: its profile "
                 f"is {self.road_length[i]:.6g} m long from the start at {self.distance0[i]:.6g} m"
             )
-        rk_a, rk_b, rk_c = self._rk
-        wk = self.wk
-        self._advance(
-            self.y, self.veh, self.kind, self.absorber_params, cmd, self.road, self.spacing,
-            self.distance0, self.speed, self.time, h, n_sub, rk_a, rk_b, rk_c, wk.blocks, wk.b,
-            wk.c, wk.d, self.wk_state, self.stats, self.battery_state, self._battery_params,
-            self._no_trace if trace is None else trace, trace is not None, self.status,
-        )  # fmt: skip
+        self._kernel(cmd, n_sub, trace)
         self.time = t_end
         if self.status.any():
             self._raise_status()
+
+    def _kernel(self, command: np.ndarray, n_sub: int, trace: np.ndarray | None) -> None:
+        rk_a, rk_b, rk_c = self._rk
+        wk = self.wk
+        self._advance(
+            self.y, self.veh, self.kind, self.absorber_params, command, self.road, self.spacing,
+            self.distance0, self.speed, self.time, self.config.physics_step_s, n_sub, rk_a,
+            rk_b, rk_c, wk.blocks, wk.b, wk.c, wk.d, self.wk_state, self.stats,
+            self.battery_state, self._battery_params,
+            self._no_trace if trace is None else trace, trace is not None, self.status,
+            self.sensors,
+        )  # fmt: skip
 
     def _raise_status(self) -> None:
         i = int(np.flatnonzero(self.status)[0])
