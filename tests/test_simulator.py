@@ -186,3 +186,22 @@ def test_absorbers_the_simulator_cannot_run_are_rejected():
     rsa = vehicle_scale_rsa()
     with pytest.raises(ValueError, match="outside the mechanism's stroke"):
         QuarterCarSimulator(rsa.absorber, installation=Installation(motion_ratio=2.0))
+
+
+def test_restarting_some_cars_equals_fresh_single_cars():
+    rsa = vehicle_scale_rsa()
+    roads = iso_roads("C", 20.0, 6.0, seeds=[0, 1, 2])
+    sim = QuarterCarSimulator(rsa.absorber, installation=rsa.installation)
+    sim.reset(roads[:2], 20.0)
+    sim.run(2.0, 0.3)
+    sim.reset_cars([1], [roads[2]], 10.0)
+    sim.run(3.0, 0.3)
+    fresh = QuarterCarSimulator(rsa.absorber, installation=rsa.installation)
+    fresh.reset(roads[2], 10.0)
+    fresh.run(3.0, 0.3)
+    assert np.array_equal(sim.y[1], fresh.y[0])
+    assert np.array_equal(sim.stats[1], fresh.stats[0])
+    assert np.array_equal(sim.sensors[1], fresh.sensors[0])
+    assert sim.sums().duration_s[0] == pytest.approx(5.0)
+    with pytest.raises(ValueError, match="2 profiles for 1 cars"):
+        sim.reset_cars([0], roads[:2], 10.0)

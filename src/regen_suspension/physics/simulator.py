@@ -325,7 +325,6 @@ def _advance_cars(
         for c in range(last - first):
             harvested_before[c] = y[first + c, E_HARVESTED]
         for step in range(n_sub):
-            t = t0 + step * h
             for st in range(stages):
                 for c in range(last - first):
                     i = first + c
@@ -337,6 +336,7 @@ def _advance_cars(
                         for j in range(n_state):
                             y_stage[c, j] = y[i, j] + step_a * k[c, st - 1, j]
                     if st == 0 or rk_c[st] != rk_c[st - 1]:  # RK4's middle stages share a time
+                        t = t0[i] + step * h
                         distance = distance0[i] + speed[i] * (t + rk_c[st] * h)
                         road_z[c], road_slope[c] = road_sample(road[i], spacing, distance)
                     z_r, slope = road_z[c], road_slope[c]
@@ -361,7 +361,7 @@ def _advance_cars(
                             stats[i], aux[c], a_w, h, static_load, veh[i, V_BUMP], veh[i, V_REBOUND]
                         )
                         if record:
-                            _record(trace[i, step], t, z_r, y[i], aux[c], a_w)
+                            _record(trace[i, step], t0[i] + step * h, z_r, y[i], aux[c], a_w)
             for c in range(last - first):
                 i = first + c
                 for j in range(n_state):
@@ -369,9 +369,9 @@ def _advance_cars(
                     for st in range(stages):
                         acc += rk_b[st] * k[c, st, j]
                     y[i, j] += h * acc
-        t_end = t0 + n_sub * h
         for c in range(last - first):
             i = first + c
+            t_end = t0[i] + n_sub * h
             z_r, slope = road_sample(road[i], spacing, distance0[i] + speed[i] * t_end)
             _rhs(y[i], veh[i], kind, ap, command[i], z_r, speed[i] * slope, k[c, 0], aux[c])
             for j in range(N_AUX):
@@ -649,6 +649,7 @@ class QuarterCarSimulator:
         self._zero_command = np.zeros(n)
         self._last_command = (None, None)
         self.time = 0.0
+        self.car_time = np.zeros(n)  # time since each car's (re)start (s)
         self.y = np.zeros((n, N_STATE))
         z0 = road_elevations(self.road, self.spacing, self.distance0)
         self.y[:, ZS] = z0
@@ -669,10 +670,62 @@ class QuarterCarSimulator:
         self._road_time_limit = float(np.min((self.road_length - self.distance0) / self.speed))
         self._advance = _advance_parallel if n >= PARALLEL_MIN_CARS else _advance_serial
         self._no_trace = np.zeros((1, 1, N_TRACE))
+        self._held_command = self._zero_command
         self._kernel(self._zero_command, 0, None)  # zero steps: fills the sensors at rest
 
+    def reset_cars(
+        self,
+        cars: ArrayLike,
+        roads: Sequence[RoadProfile],
+        speed_m_s: float | ArrayLike,
+        start_m: float | ArrayLike = 0.0,
+    ) -> None:
+        """Restart some cars of the batch (new road, speed, static equilibrium, zeroed sums)
+        while the others go on; the batch clock keeps running."""
+        if self.n_cars == 0:
+            raise RuntimeError("call reset() before reset_cars()")
+        cars = np.atleast_1d(np.asarray(cars, dtype=np.int64))
+        roads = list(roads)
+        if len(roads) != cars.size:
+            raise ValueError(f"roads: {len(roads)} profiles for {cars.size} cars")
+        speeds = np.broadcast_to(np.asarray(speed_m_s, dtype=np.float64), cars.shape)
+        if not np.all(np.isfinite(speeds)) or np.any(speeds <= 0):
+            raise ValueError(f"speed_m_s must be finite and > 0; got {speeds.tolist()}")
+        if any(r.spacing_m != self.spacing for r in roads):
+            raise ValueError("all roads of a batch need the same spacing_m")
+        points = max(r.elevation_m.size for r in roads)
+        if points > self.road.shape[1]:
+            grown = np.empty((self.n_cars, points))
+            grown[:, : self.road.shape[1]] = self.road
+            grown[:, self.road.shape[1] :] = self.road[:, -1:]
+            self.road = grown
+        starts = np.broadcast_to(np.asarray(start_m, dtype=np.float64), cars.shape)
+        for i, road, start in zip(cars, roads, starts, strict=True):
+            if not 0 <= start <= road.length_m:
+                raise ValueError(f"start_m={start} must lie on the road of car {i}")
+            self.road[i, : road.elevation_m.size] = road.elevation_m
+            self.road[i, road.elevation_m.size :] = road.elevation_m[-1]
+            self.road_length[i] = road.length_m
+        self.speed[cars] = speeds
+        self.distance0[cars] = starts
+        self.car_time[cars] = 0.0
+        z0 = road_elevations(self.road[cars], self.spacing, starts.copy())
+        self.y[cars] = 0.0
+        self.y[cars, ZS] = z0
+        self.y[cars, ZU] = z0
+        self.wk_state[cars] = 0.0
+        self.stats[cars] = 0.0
+        self.status[cars] = 0
+        self.battery_state[cars] = 0.0
+        self.battery_state[cars, B_SOC] = self.battery.initial_state_of_charge
+        self.initial_energy[cars] = self._mechanical_energy()[cars]
+        self._road_time_limit = self.time + float(
+            np.min((self.road_length - self.distance0) / self.speed - self.car_time)
+        )
+        self._kernel(self._held_command, 0, None)  # refresh the sensors
+
     def _mechanical_energy(self) -> np.ndarray:
-        distance = self.distance0 + self.speed * self.time
+        distance = self.distance0 + self.speed * self.car_time
         return _energies(
             self.y, self.veh, self.kind, self.absorber_params, self.road, self.spacing, distance
         )
@@ -713,14 +766,17 @@ class QuarterCarSimulator:
         cmd = self._command(command)
         n_sub, h = self.config.substeps, self.config.physics_step_s
         t_end = self.time + n_sub * h
-        if t_end > self._road_time_limit * (1 + 1e-12):
-            i = int(np.argmin((self.road_length - self.distance0) / self.speed))
+        if self.time + n_sub * h > self._road_time_limit * (1 + 1e-12):
+            left = (self.road_length - self.distance0) / self.speed - self.car_time
+            i = int(np.argmin(left))
             raise ValueError(
-                f"car {i} runs off its road at t = {self._road_time_limit:.6g} s: its profile "
-                f"is {self.road_length[i]:.6g} m long from the start at {self.distance0[i]:.6g} m"
+                f"car {i} runs off its road {left[i]:.6g} s from now: its profile is "
+                f"{self.road_length[i]:.6g} m long from the start at {self.distance0[i]:.6g} m"
             )
         self._kernel(cmd, n_sub, trace)
+        self._held_command = cmd
         self.time = t_end
+        self.car_time += n_sub * h
         if self.status.any():
             self._raise_status()
 
@@ -729,7 +785,7 @@ class QuarterCarSimulator:
         wk = self.wk
         self._advance(
             self.y, self.veh, self.kind, self.absorber_params, command, self.road, self.spacing,
-            self.distance0, self.speed, self.time, self.config.physics_step_s, n_sub, rk_a,
+            self.distance0, self.speed, self.car_time, self.config.physics_step_s, n_sub, rk_a,
             rk_b, rk_c, wk.blocks, wk.b, wk.c, wk.d, self.wk_state, self.stats,
             self.battery_state, self._battery_params,
             self._no_trace if trace is None else trace, trace is not None, self.status,
