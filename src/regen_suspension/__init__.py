@@ -11,4 +11,13 @@ try:
 except PackageNotFoundError:  # running from a source tree that was never installed
     __version__ = "0.0.0+unknown"
 
+try:  # the Gymnasium environments, when the training extra is installed
+    import gymnasium as _gymnasium  # noqa: F401
+except ImportError:  # pragma: no cover - core install without gymnasium
+    pass
+else:
+    from .envs import register_envs
+
+    register_envs()
+
 __all__ = ["__version__"]

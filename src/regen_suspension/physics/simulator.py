@@ -724,6 +724,11 @@ class QuarterCarSimulator:
         )
         self._kernel(self._held_command, 0, None)  # refresh the sensors
 
+    @property
+    def static_tire_load_n(self) -> np.ndarray:
+        """(m_s + m_u) g of each car (N)."""
+        return self._static_load
+
     def _mechanical_energy(self) -> np.ndarray:
         distance = self.distance0 + self.speed * self.car_time
         return _energies(

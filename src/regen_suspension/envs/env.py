@@ -1,0 +1,155 @@
+"""``regen_suspension/QuarterCarRSA-v0``: load-resistance control of a regenerative quarter car."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from .spec import QuarterCarEnvConfig, load_env_config
+from .task import QuarterCarTask
+
+
+def observation_space(task: QuarterCarTask) -> spaces.Box:
+    return spaces.Box(-np.inf, np.inf, (task.observation_size,), np.float32)
+
+
+ACTION_SPACE = spaces.Box(-1.0, 1.0, (1,), np.float32)
+
+
+class QuarterCarRSAEnv(gym.Env):
+    """
+    ## Description
+
+    A quarter car (250 kg body, 35 kg wheel, 16 kN/m spring, 160 kN/m tyre) rides an ISO 8608
+    random road on a regenerative shock absorber: an arm linkage, two planetary stages and a
+    permanent-magnet generator feeding a 12 V battery through a converter that presents a
+    controllable load resistance (the vehicle-scale design of ``docs/physics.md`` §8). Each
+    control step (10 ms; 1 kHz RK4 physics inside) the agent sets the load, trading ride comfort
+    (ISO 2631-1 weighted body acceleration) against harvested energy. The physics is the
+    validated batched simulator of :mod:`regen_suspension.physics`; this class orchestrates.
+
+    ## Action Space
+
+    ``Box(-1, 1, (1,), float32)``, held for the control step. The action sets the electrical
+    damping at the wheel at mid-stroke linearly, ``c(a) = c_min + (a + 1)/2 (c_max - c_min)``
+    with ``c_min = 0`` (open circuit) and ``c_max`` = the short-circuit electrical damping
+    ``K / R_a`` (4119 N s/m for the vehicle preset) by default; the load is
+    ``R_L = K / c - R_a``, ``K = (MR r g(0) k)^2``. Out-of-range actions are
+    clipped and flagged in ``info["action_clipped"]``; NaN or infinite actions are errors. An
+    optional rate limit (``action.rate_limit_per_s``) bounds the change per second.
+
+    ## Observation Space
+
+    ``Box(-inf, inf, (7 + previews [+ 1],), float32)``: physical quantities in SI units,
+    unbounded (Gymnasium's checker warns about the infinite bounds; normalise, e.g. with SB3's
+    ``VecNormalize``). Default (``observation.mode: sensors``), what on-board sensors give at
+    the end of the step:
+
+    | index | channel | unit |
+    |---|---|---|
+    | 0 | body_accel_m_s2: body accelerometer | m/s² |
+    | 1 | wheel_accel_m_s2: wheel accelerometer | m/s² |
+    | 2 | deflection_m: stroke sensor, wheel travel from static (+ rebound) | m |
+    | 3 | generator_speed_rad_s | rad/s |
+    | 4 | generator_current_a | A |
+    | 5 | vehicle_speed_m_s | m/s |
+    | 6 | previous_action (applied) | - |
+
+    ``mode: full_state`` replaces 0-4 by deflection (m), tyre deflection ``z_u - z_r`` (m),
+    body and wheel velocities (m/s) and the current (A). ``observation.noise_std`` adds
+    Gaussian noise per channel; ``observation.preview_distances_m`` appends the road elevation
+    that far ahead relative to the road under the tyre (m); with ``reward.preference`` the
+    episode's β is appended last.
+
+    ## Rewards
+
+    ``reward = Σ weight[term] * term`` over the terms, each in ``info["reward_<term>"]``:
+
+    | term | per step | default weight |
+    |---|---|---|
+    | comfort | -mean a_w² over the step (m²/s⁴), a_w the W_k-weighted body acceleration | 1.0 |
+    | energy | mean harvested power over the step (W) | 0.01 |
+    | travel | -mean (travel / 0.075 m)² | 0.1 |
+    | end_stop | -number of end-stop hits in the step | 1.0 |
+    | road_holding | -mean (dynamic tyre load / static load)² | 0.0 |
+
+    The episode means of comfort and energy are exactly ``-a_w²`` and the mean harvested power
+    of the episode, the benchmark metrics (``episode_metrics()``). With ``reward.preference``
+    a β ~ U[0, 1] is drawn per episode (or set by the ``preference`` reset option); the comfort
+    and energy weights become ``2 (1 - β) w_comfort`` and ``2 β w_energy``.
+
+    ## Starting State
+
+    At rest in static equilibrium at the road's elevation, on a new road realization of a class
+    drawn from ``road_classes`` at a speed drawn from ``speed_range_m_s``.
+
+    ## Episode End
+
+    Truncation after ``episode_duration_s`` (30 s, 3000 steps). Termination only if opted in:
+    ``termination.on_end_stop_hit``.
+
+    ## Arguments
+
+    ``gym.make("regen_suspension/QuarterCarRSA-v0", config=..., render_mode=None)``: ``config``
+    is a spec name from the repository's ``envs/`` folder (default ``quarter_car_rsa_v0``), a
+    mapping, or a :class:`QuarterCarEnvConfig`. ``reset(seed=..., options=...)`` options:
+    ``road_class``, ``speed`` (m/s), ``road_seed`` (same road for every controller),
+    ``preference``. The seed splits into independent streams for the road, the episode draws
+    and the sensor noise. ``render_mode="rgb_array"`` draws the car on the road.
+
+    ## Version History
+
+    * v0: initial version.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 25}
+
+    def __init__(
+        self,
+        config: str | Mapping[str, Any] | QuarterCarEnvConfig | None = None,
+        render_mode: str | None = None,
+    ) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode {render_mode!r}; valid: rgb_array or None")
+        self.config = load_env_config(config)
+        self.task = QuarterCarTask(self.config, 1)
+        self.action_space = ACTION_SPACE
+        self.observation_space = observation_space(self.task)
+        self.render_mode = render_mode
+        self._needs_reset = True
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        self.task.reset([0], [seed], [options])
+        self._needs_reset = False
+        return self.task.observe()[0], self._reset_info()
+
+    def _reset_info(self) -> dict[str, Any]:
+        return {"road_class": self.task.road_class[0], "speed_m_s": float(self.task.sim.speed[0]),
+                "preference": float(self.task.preference[0])}  # fmt: skip
+
+    def step(self, action):
+        if self._needs_reset:
+            raise RuntimeError("the episode has ended (or never started): call reset()")
+        out = self.task.step(np.asarray(action, dtype=np.float64).reshape(1, 1))
+        terminated, truncated = bool(out["terminated"][0]), bool(out["truncated"][0])
+        self._needs_reset = terminated or truncated
+        info = {f"reward_{term}": float(value[0]) for term, value in out["terms"].items()}
+        info["action_clipped"] = bool(out["clipped"][0])
+        info["load_resistance_ohm"] = float(out["load_resistance_ohm"][0])
+        return (self.task.observe()[0], float(out["reward"][0]), terminated, truncated, info)
+
+    def episode_metrics(self) -> dict[str, float]:
+        """Benchmark metrics of the current episode (ISO 2631-1 a_w, energy, travel, ...)."""
+        return self.task.episode_metrics(0)
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        from .render import draw_quarter_car
+
+        return draw_quarter_car(self.task, 0)
