@@ -134,7 +134,7 @@ def test_episode_means_of_comfort_and_energy_are_the_benchmark_metrics():
         done = term or trunc
     metrics = env.episode_metrics()
     assert len(comfort) == 500
-    assert np.mean(comfort) == pytest.approx(-metrics["weighted_rms_accel"] ** 2, rel=1e-9)
+    assert np.mean(comfort) == pytest.approx(-(metrics["weighted_rms_accel"] ** 2), rel=1e-9)
     assert np.mean(energy) == pytest.approx(metrics["mean_harvested_power_w"], rel=1e-9)
 
 
@@ -193,9 +193,9 @@ def test_reset_options_and_their_errors():
         env.reset(options={"road": "C"})
     with pytest.raises(ValueError, match="valid classes are A, B"):
         env.reset(options={"road_class": "Z"})
-    with pytest.raises(ValueError, match="positive number"):
+    with pytest.raises(ValueError, match=r"positive number"):
         env.reset(options={"speed": -3})
-    with pytest.raises(ValueError, match="reward.preference"):
+    with pytest.raises(ValueError, match=r"reward\.preference"):
         env.reset(options={"preference": 0.5})
     pref = QuarterCarRSAEnv({**SHORT, "reward": {"preference": True}})
     obs, info = pref.reset(seed=0, options={"preference": 0.25})
@@ -252,6 +252,14 @@ def test_documented_defaults_match_the_code():
     assert f"{cfg.simulation.control_interval_s * 1000:g} ms" in doc
     channels = re.findall(r"\| \d \| (\w+)", doc)
     assert tuple(channels) == cfg.observation.channels
-    for section in ("Description", "Action Space", "Observation Space", "Rewards",
-                    "Starting State", "Episode End", "Arguments", "Version History"):
+    for section in (
+        "Description",
+        "Action Space",
+        "Observation Space",
+        "Rewards",
+        "Starting State",
+        "Episode End",
+        "Arguments",
+        "Version History",
+    ):
         assert f"## {section}" in doc

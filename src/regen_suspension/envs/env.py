@@ -9,8 +9,11 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from .spec import QuarterCarEnvConfig, load_env_config
+from .spec import REWARD_TERMS, QuarterCarEnvConfig, load_env_config
 from .task import QuarterCarTask
+
+# step() writes the info keys out in this order (faster than formatting them every step)
+assert REWARD_TERMS == ("comfort", "energy", "travel", "end_stop", "road_holding")
 
 
 def observation_space(task: QuarterCarTask) -> spaces.Box:
@@ -135,13 +138,20 @@ class QuarterCarRSAEnv(gym.Env):
     def step(self, action):
         if self._needs_reset:
             raise RuntimeError("the episode has ended (or never started): call reset()")
-        out = self.task.step(np.asarray(action, dtype=np.float64).reshape(1, 1))
-        terminated, truncated = bool(out["terminated"][0]), bool(out["truncated"][0])
-        self._needs_reset = terminated or truncated
-        info = {f"reward_{term}": float(value[0]) for term, value in out["terms"].items()}
-        info["action_clipped"] = bool(out["clipped"][0])
-        info["load_resistance_ohm"] = float(out["load_resistance_ohm"][0])
-        return (self.task.observe()[0], float(out["reward"][0]), terminated, truncated, info)
+        reward, terms, terminated, truncated, clipped, load = self.task.step(action, copy=False)
+        done_by_failure, done_by_time = bool(terminated[0]), bool(truncated[0])
+        self._needs_reset = done_by_failure or done_by_time
+        row = terms[0]
+        info = {
+            "reward_comfort": float(row[0]),
+            "reward_energy": float(row[1]),
+            "reward_travel": float(row[2]),
+            "reward_end_stop": float(row[3]),
+            "reward_road_holding": float(row[4]),
+            "action_clipped": bool(clipped[0]),
+            "load_resistance_ohm": float(load[0]),
+        }
+        return self.task.observe()[0], float(reward[0]), done_by_failure, done_by_time, info
 
     def episode_metrics(self) -> dict[str, float]:
         """Benchmark metrics of the current episode (ISO 2631-1 a_w, energy, travel, ...)."""

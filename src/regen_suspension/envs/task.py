@@ -12,25 +12,12 @@ import numpy as np
 from ..metrics.energy import energy_metrics_from_sums
 from ..metrics.ride import ride_metrics_from_sums
 from ..physics.presets import RSA_PRESETS, VEHICLES
-from ..physics.road import IsoRoad, road_elevations
-from ..physics.simulator import (
-    E_HARVESTED,
-    S_AW2,
-    S_BUMP_HITS,
-    S_DF2,
-    S_REBOUND_HITS,
-    S_S2,
-    SENSOR_NAMES,
-    VS,
-    VU,
-    ZS,
-    ZU,
-    QuarterCarSimulator,
-)
+from ..physics.road import IsoRoad
+from ..physics.simulator import QuarterCarSimulator
+from ._kernels import N_TERMS, apply_actions, interval_terms, observe_into
 from .spec import REWARD_TERMS, QuarterCarEnvConfig
 
 RESET_OPTIONS = ("road_class", "speed", "road_seed", "preference")
-_SENSOR = {name: SENSOR_NAMES.index(name) for name in SENSOR_NAMES}
 
 
 class QuarterCarTask:
@@ -52,13 +39,26 @@ class QuarterCarTask:
         self.channels = config.observation.channels
         self.observation_size = len(self.channels) + int(config.reward.preference)
         self._noise = np.array([config.observation.noise_std.get(c, 0.0) for c in self.channels])
+        self._has_noise = bool(self._noise.any())
+        self._full_state = config.observation.mode == "full_state"
         self._streams: list[tuple[np.random.Generator, ...] | None] = [None] * n_envs
         self.prev_action = np.zeros(n_envs)
         self.preference = np.zeros(n_envs)
         self.steps = np.zeros(n_envs, dtype=np.int64)
         self.road_class = ["C"] * n_envs
         self._started = False
-        self._snapshot = np.zeros((n_envs, 5))
+        self._snapshot = np.zeros((n_envs, N_TERMS))
+        # work arrays of the compiled per-step bookkeeping
+        rate = config.action.rate_limit_per_s
+        self._max_change = np.inf if rate is None else rate * self.dt
+        self._weights = np.array([config.reward.weights[t] for t in REWARD_TERMS])
+        self._preview = np.array(config.observation.preview_distances_m, dtype=np.float64)
+        self._obs = np.zeros((n_envs, self.observation_size), dtype=np.float32)
+        self._applied, self._load = np.zeros(n_envs), np.zeros(n_envs)
+        self._clipped = np.zeros(n_envs, dtype=np.bool_)
+        self._terms, self._reward = np.zeros((n_envs, N_TERMS)), np.zeros(n_envs)
+        self._hits = np.zeros(n_envs)
+        self._no_flags = np.zeros(n_envs, dtype=bool)
 
     # -- action map ----------------------------------------------------------------------------
     def _setup_action_map(self, preset) -> None:
@@ -82,11 +82,12 @@ class QuarterCarTask:
 
     def load_resistance(self, action: np.ndarray) -> np.ndarray:
         """Load (ohm) for actions in [-1, 1]: linear in the damping ``K / (R_a + R_L)``."""
-        lo, hi = self.damping_range
-        damping = lo + 0.5 * (action + 1.0) * (hi - lo)
-        with np.errstate(divide="ignore"):
-            resistance = np.where(damping > 0, self._gain / damping - self._r_a, np.inf)
-        return np.maximum(resistance, 0.0)
+        action = np.ascontiguousarray(action, dtype=np.float64)
+        applied, load = np.empty_like(action), np.empty_like(action)
+        clipped = np.empty(action.shape, dtype=np.bool_)
+        apply_actions(action, action.copy(), np.inf, *self.damping_range, self._gain, self._r_a,
+                      applied, load, clipped)  # fmt: skip
+        return load
 
     # -- episodes ------------------------------------------------------------------------------
     def reset(
@@ -153,88 +154,48 @@ class QuarterCarTask:
     # -- observations --------------------------------------------------------------------------
     def observe(self) -> np.ndarray:
         """Observations of all envs (float32, channels :attr:`channels`, then β if used)."""
-        sim, sensors = self.sim, self.sim.sensors
-        if self.config.observation.mode == "sensors":
-            columns = [
-                sensors[:, _SENSOR["body_accel_m_s2"]],
-                sensors[:, _SENSOR["wheel_accel_m_s2"]],
-                sensors[:, _SENSOR["deflection_m"]],
-                sensors[:, _SENSOR["rotor_speed_rad_s"]],
-                sensors[:, _SENSOR["current_a"]],
-            ]
-        else:
-            y = sim.y
-            columns = [
-                y[:, ZS] - y[:, ZU],
-                y[:, ZU] - sensors[:, _SENSOR["road_m"]],
-                y[:, VS],
-                y[:, VU],
-                sensors[:, _SENSOR["current_a"]],
-            ]
-        columns += [sim.speed, self.prev_action]
-        if self.config.observation.preview_distances_m:
-            here = sim.distance0 + sim.speed * sim.car_time
-            road_now = sensors[:, _SENSOR["road_m"]]
-            for ahead in self.config.observation.preview_distances_m:
-                columns.append(road_elevations(sim.road, sim.spacing, here + ahead) - road_now)
-        obs = np.stack(columns, axis=1)
-        if self._noise.any():
+        sim, cfg = self.sim, self.config
+        observe_into(
+            self._full_state, sim.sensors, sim.y, sim.speed, self.prev_action, sim.road,
+            sim.spacing, sim.distance0, sim.car_time, self._preview, self.preference,
+            cfg.reward.preference, self._obs,
+        )  # fmt: skip
+        obs = self._obs.copy()
+        if self._has_noise:
             for env in range(self.n_envs):
-                obs[env] += self._streams[env][2].normal(0.0, 1.0, obs.shape[1]) * self._noise
-        if self.config.reward.preference:
-            obs = np.concatenate([obs, self.preference[:, None]], axis=1)
-        return obs.astype(np.float32)
+                noise = self._streams[env][2].normal(0.0, 1.0, self._noise.size) * self._noise
+                obs[env, : self._noise.size] += noise
+        return obs
 
     # -- stepping ------------------------------------------------------------------------------
-    def step(self, actions: np.ndarray) -> dict[str, np.ndarray]:
-        """Apply actions (n_envs, 1) for one control interval; returns rewards, the reward
-        terms, termination and truncation flags, clipping flags and the applied load."""
-        a = np.asarray(actions, dtype=np.float64).reshape(self.n_envs)
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"action must be finite; got {a.tolist()}")
-        clipped = (a < -1.0) | (a > 1.0)
-        a = np.clip(a, -1.0, 1.0)
-        rate = self.config.action.rate_limit_per_s
-        if rate is not None:
-            step = rate * self.dt
-            a = self.prev_action + np.clip(a - self.prev_action, -step, step)
-        load = self.load_resistance(a)
-        self.sim.step(load)
-        self.prev_action = a
+    def step(self, actions: np.ndarray, copy: bool = True) -> tuple:
+        """Apply actions (n_envs values) for one control interval. Returns (reward, terms
+        (n_envs, 5) in the order of REWARD_TERMS, terminated, truncated, clipped, load ohm);
+        with ``copy=False`` the float arrays are work buffers overwritten by the next step."""
+        raw = np.asarray(actions, dtype=np.float64).reshape(self.n_envs)
+        applied, load, clipped = self._applied, self._load, self._clipped
+        if not apply_actions(raw, self.prev_action, self._max_change, *self.damping_range,
+                             self._gain, self._r_a, applied, load, clipped):  # fmt: skip
+            raise ValueError(f"action must be finite; got {raw.tolist()}")
+        self.sim.step_trusted(load)
+        self.prev_action[:] = applied
         self.steps += 1
-        stats, y = self.sim.stats, self.sim.y
-        now = np.stack(
-            [stats[:, S_AW2], y[:, E_HARVESTED], stats[:, S_S2],
-             stats[:, S_BUMP_HITS] + stats[:, S_REBOUND_HITS], stats[:, S_DF2]],
-            axis=1,
+        cfg = self.config
+        interval_terms(
+            self.sim.stats, self.sim.y, self._snapshot, self.dt, cfg.reward.travel_scale_m,
+            self.sim.static_tire_load_n, self._weights, self.preference, cfg.reward.preference,
+            self._terms, self._reward, self._hits,
         )  # fmt: skip
-        delta = now - self._snapshot
-        self._snapshot = now
-        static = self.sim.static_tire_load_n
-        scale = self.config.reward.travel_scale_m
-        terms = {
-            "comfort": -delta[:, 0] / self.dt,
-            "energy": delta[:, 1] / self.dt,
-            "travel": -delta[:, 2] / self.dt / scale**2,
-            "end_stop": -delta[:, 3],
-            "road_holding": -delta[:, 4] / self.dt / static**2,
-        }
-        weights = self.config.reward.weights
-        reward = np.zeros(self.n_envs)
-        for term in REWARD_TERMS:
-            w = weights[term]
-            if self.config.reward.preference and term == "comfort":
-                w = 2.0 * (1.0 - self.preference) * w
-            elif self.config.reward.preference and term == "energy":
-                w = 2.0 * self.preference * w
-            reward = reward + w * terms[term]
-        terminated = np.zeros(self.n_envs, dtype=bool)
-        if self.config.termination.on_end_stop_hit:
-            terminated = delta[:, 3] > 0
-        truncated = (self.steps >= self.config.episode_steps) & ~terminated
-        return {"reward": reward, "terms": terms, "terminated": terminated,
-                "truncated": truncated, "clipped": clipped, "load_resistance_ohm": load,
-                "applied_action": a}  # fmt: skip
+        truncated = self.steps >= cfg.episode_steps
+        if cfg.termination.on_end_stop_hit:
+            terminated = self._hits > 0
+            truncated &= ~terminated
+        else:
+            terminated = self._no_flags.copy()
+        if copy:
+            return (self._reward.copy(), self._terms.copy(), terminated, truncated,
+                    clipped.copy(), load.copy())  # fmt: skip
+        return self._reward, self._terms, terminated, truncated, clipped, load
 
     def episode_metrics(self, env: int) -> dict[str, float]:
         """The benchmark metrics of env ``env``'s episode so far (offline definitions)."""

@@ -14,7 +14,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from .env import ACTION_SPACE, observation_space
-from .spec import QuarterCarEnvConfig, load_env_config
+from .spec import REWARD_TERMS, QuarterCarEnvConfig, load_env_config
 from .task import QuarterCarTask
 
 
@@ -64,16 +64,16 @@ class QuarterCarRSAVectorEnv(VectorEnv):
     def step(self, actions):
         if not self._started:
             raise RuntimeError("call reset() before step()")
-        out = self.task.step(np.asarray(actions, dtype=np.float64).reshape(self.num_envs, 1))
+        reward, terms, terminated, truncated, clipped, load = self.task.step(actions)
         obs = self.task.observe()
-        infos: dict[str, Any] = {f"reward_{t}": v for t, v in out["terms"].items()}
-        infos["action_clipped"] = out["clipped"]
-        infos["load_resistance_ohm"] = out["load_resistance_ohm"]
-        done = out["terminated"] | out["truncated"]
+        infos: dict[str, Any] = {f"reward_{t}": terms[:, k] for k, t in enumerate(REWARD_TERMS)}
+        infos["action_clipped"] = clipped
+        infos["load_resistance_ohm"] = load
+        done = terminated | truncated
         if done.any():
             ended = np.flatnonzero(done)
             infos["final_obs"] = np.array(list(obs), dtype=object)
             infos["_final_obs"] = done.copy()
             self.task.reset(list(ended), [None] * ended.size, [None] * ended.size)
             obs = self.task.observe()
-        return obs, out["reward"], out["terminated"], out["truncated"], infos
+        return obs, reward, terminated, truncated, infos

@@ -281,14 +281,12 @@ def _advance_cars(
     veh,
     kind,
     ap,
-    command,
     road,
     spacing,
     distance0,
     speed,
     t0,
     h,
-    n_sub,
     rk_a,
     rk_b,
     rk_c,
@@ -300,10 +298,12 @@ def _advance_cars(
     stats,
     battery,
     battery_params,
-    trace,
-    record,
     status,
     sensors,
+    command,
+    n_sub,
+    trace,
+    record,
 ):
     """Advance every car by ``n_sub`` physics steps. Cars are taken in chunks, the chunks in
     parallel in the batched variant; inside a chunk the cars are interleaved stage by stage
@@ -386,6 +386,11 @@ def _advance_cars(
             battery[i, B_SOC] += stored / battery_params[1]
             battery[i, B_STORED] += stored
             battery[i, B_CURTAILED] += delivered - stored
+    worst = 0
+    for i in range(n_cars):
+        t0[i] += n_sub * h  # the cars' clocks
+        worst = max(worst, status[i])
+    return worst
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
@@ -588,6 +593,8 @@ class QuarterCarSimulator:
         rk_a, rk_b, rk_c = RK_METHODS[config.integrator]
         self._rk = (np.array(rk_a, float), np.array(rk_b, float), np.array(rk_c, float))
         self.wk = wk_discrete(1.0 / config.physics_step_s)
+        self._substeps = config.substeps
+        self._interval = config.substeps * config.physics_step_s
         self.n_cars = 0
         self._zero_command = np.zeros(0)
         self._last_command = (None, None)
@@ -671,6 +678,7 @@ class QuarterCarSimulator:
         self._advance = _advance_parallel if n >= PARALLEL_MIN_CARS else _advance_serial
         self._no_trace = np.zeros((1, 1, N_TRACE))
         self._held_command = self._zero_command
+        self._bind_kernel_state()
         self._kernel(self._zero_command, 0, None)  # zero steps: fills the sensors at rest
 
     def reset_cars(
@@ -722,6 +730,7 @@ class QuarterCarSimulator:
         self._road_time_limit = self.time + float(
             np.min((self.road_length - self.distance0) / self.speed - self.car_time)
         )
+        self._bind_kernel_state()  # the road array may have grown
         self._kernel(self._held_command, 0, None)  # refresh the sensors
 
     @property
@@ -768,33 +777,41 @@ class QuarterCarSimulator:
         substeps, channels) receives every physics sample if given."""
         if self.n_cars == 0:
             raise RuntimeError("call reset() before step()")
-        cmd = self._command(command)
-        n_sub, h = self.config.substeps, self.config.physics_step_s
-        t_end = self.time + n_sub * h
-        if self.time + n_sub * h > self._road_time_limit * (1 + 1e-12):
+        self.step_trusted(self._command(command), trace)
+
+    def step_trusted(self, cmd: np.ndarray, trace: np.ndarray | None = None) -> None:
+        """:meth:`step` for a command array already known valid (contiguous float64, one per
+        car, in the absorber's range): the environments' fast path."""
+        n_sub = self._substeps
+        t_end = self.time + self._interval
+        if t_end > self._road_time_limit * (1 + 1e-12):
             left = (self.road_length - self.distance0) / self.speed - self.car_time
             i = int(np.argmin(left))
             raise ValueError(
                 f"car {i} runs off its road {left[i]:.6g} s from now: its profile is "
                 f"{self.road_length[i]:.6g} m long from the start at {self.distance0[i]:.6g} m"
             )
-        self._kernel(cmd, n_sub, trace)
+        code = self._kernel(cmd, n_sub, trace)
         self._held_command = cmd
         self.time = t_end
-        self.car_time += n_sub * h
-        if self.status.any():
+        if code:
             self._raise_status()
 
-    def _kernel(self, command: np.ndarray, n_sub: int, trace: np.ndarray | None) -> None:
+    def _kernel(self, command: np.ndarray, n_sub: int, trace: np.ndarray | None) -> int:
+        """Advance by ``n_sub`` physics steps (the cars' clocks too); the worst status code."""
+        if trace is None:
+            return self._advance(*self._kernel_state, command, n_sub, self._no_trace, False)
+        return self._advance(*self._kernel_state, command, n_sub, trace, True)
+
+    def _bind_kernel_state(self) -> None:
+        """The kernel's arrays (updated in place) and constants, bound once per reset."""
         rk_a, rk_b, rk_c = self._rk
         wk = self.wk
-        self._advance(
-            self.y, self.veh, self.kind, self.absorber_params, command, self.road, self.spacing,
-            self.distance0, self.speed, self.car_time, self.config.physics_step_s, n_sub, rk_a,
-            rk_b, rk_c, wk.blocks, wk.b, wk.c, wk.d, self.wk_state, self.stats,
-            self.battery_state, self._battery_params,
-            self._no_trace if trace is None else trace, trace is not None, self.status,
-            self.sensors,
+        self._kernel_state = (
+            self.y, self.veh, self.kind, self.absorber_params, self.road, self.spacing,
+            self.distance0, self.speed, self.car_time, self.config.physics_step_s, rk_a, rk_b,
+            rk_c, wk.blocks, wk.b, wk.c, wk.d, self.wk_state, self.stats, self.battery_state,
+            self._battery_params, self.status, self.sensors,
         )  # fmt: skip
 
     def _raise_status(self) -> None:
