@@ -27,6 +27,7 @@ def energy_metrics_from_sums(sums) -> dict[str, np.ndarray]:
     dissipated = sum(e[name] for name in DISSIPATIONS)
     residual = e["road_input"] - sums.mechanical_energy_change_j - dissipated
     out = {
+        "harvested_energy_j": e["harvested"],
         "mean_harvested_power_w": e["harvested"] / t,
         "mean_input_power_w": e["road_input"] / t,
         "mean_absorber_power_w": sum(e[name] for name in ABSORBER_FLOWS) / t,
