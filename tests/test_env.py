@@ -138,7 +138,7 @@ def test_episode_means_of_comfort_and_energy_are_the_benchmark_metrics():
     assert np.mean(energy) == pytest.approx(metrics["mean_harvested_power_w"], rel=1e-9)
 
 
-@pytest.mark.parametrize("road_class", ["A", "C", "E", "G", "H"])
+@pytest.mark.parametrize("road_class", list("ABCDEFGH"))
 def test_no_nan_for_random_extreme_and_bang_bang_actions(road_class):
     n = 9
     venv = QuarterCarRSAVectorEnv(n, {"episode_duration_s": 2.0, "road_classes": [road_class],
@@ -263,3 +263,30 @@ def test_documented_defaults_match_the_code():
         "Version History",
     ):
         assert f"## {section}" in doc
+
+
+def test_termination_is_opt_in():
+    rough = {"episode_duration_s": 5.0, "road_classes": ["E"]}
+    env = QuarterCarRSAEnv({**rough, "termination": {"on_end_stop_hit": True}})
+    env.reset(seed=0)
+    for k in range(500):
+        _, _, terminated, truncated, info = env.step(np.array([-1.0], np.float32))  # open
+        if terminated:
+            assert not truncated and info["reward_end_stop"] < 0
+            break
+    assert terminated and k < 499
+    env = QuarterCarRSAEnv(rough)
+    env.reset(seed=0)
+    flags = [env.step(np.array([-1.0], np.float32))[2] for _ in range(500)]
+    assert not any(flags)
+
+
+def test_sensor_noise_has_its_own_stream():
+    """Noise on the observation must not change the road or the physics."""
+    actions = np.linspace(-1, 1, 60, dtype=np.float32).reshape(-1, 1)
+    clean = QuarterCarRSAEnv(SHORT)
+    noisy = QuarterCarRSAEnv({**SHORT, "observation": {"noise_std": {"body_accel_m_s2": 0.5}}})
+    obs_a, rew_a = rollout(clean, 9, actions)
+    obs_b, rew_b = rollout(noisy, 9, actions)
+    assert np.array_equal(rew_a, rew_b)
+    assert np.array_equal(obs_a[:, 1:], obs_b[:, 1:]) and not np.array_equal(obs_a, obs_b)
