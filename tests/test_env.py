@@ -269,12 +269,13 @@ def test_termination_is_opt_in():
     rough = {"episode_duration_s": 5.0, "road_classes": ["E"]}
     env = QuarterCarRSAEnv({**rough, "termination": {"on_end_stop_hit": True}})
     env.reset(seed=0)
-    for k in range(500):
+    steps = 0
+    terminated = False
+    while not terminated and steps < 500:
         _, _, terminated, truncated, info = env.step(np.array([-1.0], np.float32))  # open
-        if terminated:
-            assert not truncated and info["reward_end_stop"] < 0
-            break
-    assert terminated and k < 499
+        steps += 1
+    assert terminated and steps < 500
+    assert not truncated and info["reward_end_stop"] < 0
     env = QuarterCarRSAEnv(rough)
     env.reset(seed=0)
     flags = [env.step(np.array([-1.0], np.float32))[2] for _ in range(500)]
