@@ -560,6 +560,16 @@ class RunSums:
     curtailed_energy_j: np.ndarray
 
 
+def _check_speeds(speeds: np.ndarray) -> None:
+    if not np.all(np.isfinite(speeds)) or np.any(speeds <= 0):
+        raise ValueError(f"speed_m_s must be finite and > 0; got {speeds.tolist()}")
+
+
+def _check_spacing(roads: Sequence[RoadProfile], spacing: float) -> None:
+    if any(r.spacing_m != spacing for r in roads):
+        raise ValueError("all roads of a batch need the same spacing_m")
+
+
 class StrokeLimitError(RuntimeError):
     """The absorber's stroke reached its mechanism's singular end during a simulation."""
 
@@ -632,20 +642,13 @@ class QuarterCarSimulator:
         ):
             if count not in (1, n):
                 raise ValueError(f"{name}: {count} values for {n} cars (give 1 or {n})")
-        if not np.all(np.isfinite(speeds)) or np.any(speeds <= 0):
-            raise ValueError(f"speed_m_s must be finite and > 0; got {speeds.tolist()}")
-        spacing = {r.spacing_m for r in roads}
-        if len(spacing) != 1:
-            raise ValueError("all roads of a batch need the same spacing_m")
-        self.spacing = spacing.pop()
-        points = max(r.elevation_m.size for r in roads)
-        self.road = np.empty((n, points))
+        _check_speeds(speeds)
+        self.spacing = roads[0].spacing_m
+        _check_spacing(roads, self.spacing)
+        self.road = np.empty((n, max(r.elevation_m.size for r in roads)))
         self.road_length = np.empty(n)
         for i in range(n):
-            r = roads[i if len(roads) > 1 else 0]
-            self.road[i, : r.elevation_m.size] = r.elevation_m
-            self.road[i, r.elevation_m.size :] = r.elevation_m[-1]
-            self.road_length[i] = r.length_m
+            self._write_road(i, roads[i if len(roads) > 1 else 0])
         self.speed = np.broadcast_to(speeds, (n,)).copy()
         self.distance0 = np.broadcast_to(np.asarray(start_m, dtype=np.float64), (n,)).copy()
         if np.any(self.distance0 < 0) or np.any(self.distance0 > self.road_length):
@@ -697,10 +700,8 @@ class QuarterCarSimulator:
         if len(roads) != cars.size:
             raise ValueError(f"roads: {len(roads)} profiles for {cars.size} cars")
         speeds = np.broadcast_to(np.asarray(speed_m_s, dtype=np.float64), cars.shape)
-        if not np.all(np.isfinite(speeds)) or np.any(speeds <= 0):
-            raise ValueError(f"speed_m_s must be finite and > 0; got {speeds.tolist()}")
-        if any(r.spacing_m != self.spacing for r in roads):
-            raise ValueError("all roads of a batch need the same spacing_m")
+        _check_speeds(speeds)
+        _check_spacing(roads, self.spacing)
         points = max(r.elevation_m.size for r in roads)
         if points > self.road.shape[1]:
             grown = np.empty((self.n_cars, points))
@@ -711,9 +712,7 @@ class QuarterCarSimulator:
         for i, road, start in zip(cars, roads, starts, strict=True):
             if not 0 <= start <= road.length_m:
                 raise ValueError(f"start_m={start} must lie on the road of car {i}")
-            self.road[i, : road.elevation_m.size] = road.elevation_m
-            self.road[i, road.elevation_m.size :] = road.elevation_m[-1]
-            self.road_length[i] = road.length_m
+            self._write_road(i, road)
         self.speed[cars] = speeds
         self.distance0[cars] = starts
         self.car_time[cars] = 0.0
@@ -737,6 +736,12 @@ class QuarterCarSimulator:
     def static_tire_load_n(self) -> np.ndarray:
         """(m_s + m_u) g of each car (N)."""
         return self._static_load
+
+    def _write_road(self, car: int, road: RoadProfile) -> None:
+        """Car ``car``'s row of the road array, padded with its last elevation."""
+        self.road[car, : road.elevation_m.size] = road.elevation_m
+        self.road[car, road.elevation_m.size :] = road.elevation_m[-1]
+        self.road_length[car] = road.length_m
 
     def _mechanical_energy(self) -> np.ndarray:
         distance = self.distance0 + self.speed * self.car_time
