@@ -16,15 +16,20 @@ def main() -> None:
     """Regenerative shock absorber and quarter-car models for comfort-vs-energy control."""
 
 
+def _out_option(default: str, contents: str):
+    """The ``--out DIR`` option of a command that writes result files."""
+    return click.option(
+        "--out",
+        "out_dir",
+        type=click.Path(file_okay=False, path_type=Path),
+        default=Path(default),
+        show_default=True,
+        help=f"Folder for {contents}.",
+    )
+
+
 @main.command()
-@click.option(
-    "--out",
-    "out_dir",
-    type=click.Path(file_okay=False, path_type=Path),
-    default=Path("experiments/paper_reproduction"),
-    show_default=True,
-    help="Folder for the figures, table.csv, table.md and results.json.",
-)
+@_out_option("experiments/paper_reproduction", "the figures, table.csv, table.md and results.json")
 @click.option("--json", "as_json", is_flag=True, help="Print the figures as JSON on stdout.")
 def paper(out_dir: Path, as_json: bool) -> None:
     """Reproduce Syuhri et al. 2018 (sinusoidal test and amplitude/frequency sweep) in the
@@ -130,14 +135,7 @@ def _validation_message(error) -> str:
 
 
 @main.command()
-@click.option(
-    "--out",
-    "out_dir",
-    type=click.Path(file_okay=False, path_type=Path),
-    default=Path("experiments/validation"),
-    show_default=True,
-    help="Folder for validation.md and results.json.",
-)
+@_out_option("experiments/validation", "validation.md and results.json")
 def validate(out_dir: Path) -> None:
     """Validate the quarter-car engine against exact results (takes about a minute)."""
     from .experiments.validation import CHECKS, run_validation, validation_markdown
