@@ -7,6 +7,9 @@ import numpy as np
 from ..physics.road import road_elevations
 from ..physics.simulator import SENSOR_NAMES, ZS, ZU
 
+#: vertical motions are drawn this many times larger than the geometry, to be visible
+EXAGGERATION = 5.0
+
 
 def draw_quarter_car(task, env: int = 0) -> np.ndarray:
     """RGB array (H, W, 3) of env ``env``: road ahead and behind, wheel, spring, body, and
@@ -22,7 +25,8 @@ def draw_quarter_car(task, env: int = 0) -> np.ndarray:
     ahead = np.clip(here + span, 0.0, float(sim.road_length[env]))
     road = road_elevations(np.repeat(sim.road[env : env + 1], span.size, axis=0), sim.spacing,
                            ahead)  # fmt: skip
-    z_s, z_u = sim.y[env, ZS], sim.y[env, ZU]
+    z_s, z_u = EXAGGERATION * sim.y[env, ZS], EXAGGERATION * sim.y[env, ZU]
+    road = EXAGGERATION * road
     power = sim.sensors[env, SENSOR_NAMES.index("harvested_power_w")]
     stats = sim.sums()
     t = max(stats.duration_s[env], 1e-9)
@@ -40,7 +44,13 @@ def draw_quarter_car(task, env: int = 0) -> np.ndarray:
     ax.plot([-0.6, -0.6], [wheel_y, body_y], color="tab:orange", lw=6)  # the RSA
     ax.text(-3.9, 2.2, f"harvested {power:7.1f} W (mean {mean_power:.1f} W)", fontsize=9)
     ax.text(-3.9, 1.95, f"a_w so far {a_w:.3f} m/s²   t = {sim.car_time[env]:.2f} s", fontsize=9)
-    ax.text(-3.9, 1.7, f"class {task.road_class[env]}, {sim.speed[env]:.1f} m/s", fontsize=9)
+    ax.text(
+        -3.9,
+        1.7,
+        f"class {task.road_class[env]}, {sim.speed[env]:.1f} m/s "
+        f"(vertical motion x{EXAGGERATION:g})",
+        fontsize=9,
+    )
     ax.set_xlim(-4, 4)
     ax.set_ylim(-0.6, 2.4)
     ax.set_aspect("equal")
