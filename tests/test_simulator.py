@@ -205,3 +205,28 @@ def test_restarting_some_cars_equals_fresh_single_cars():
     assert sim.sums().duration_s[0] == pytest.approx(5.0)
     with pytest.raises(ValueError, match="2 profiles for 1 cars"):
         sim.reset_cars([0], roads[:2], 10.0)
+
+
+def test_tyre_damping_and_armature_inductance_keep_the_ledger_closed():
+    rsa = vehicle_scale_rsa()
+    road = iso_roads("D", 20.0, 10.0, seeds=[0])
+    damped = QuarterCarSimulator(rsa.absorber, vehicle=QuarterCar(tire_damping_n_s_per_m=200.0),
+                                 installation=rsa.installation)  # fmt: skip
+    damped.reset(road, 20.0)
+    sums, _ = damped.run(10.0, 0.3)
+    energy = energy_metrics_from_sums(sums)
+    assert energy["mean_tire_damping_loss_w"][0] > 10.0
+    assert energy["energy_balance_error"][0] <= 1e-4
+    machine = rsa.absorber.generator.model_copy(update={"inductance_h": 2e-3})
+    inductive = QuarterCarSimulator(rsa.absorber.model_copy(update={"generator": machine}),
+                                    installation=rsa.installation)  # fmt: skip
+    inductive.reset(road, 20.0)
+    sums, _ = inductive.run(10.0, 0.3)
+    energy = energy_metrics_from_sums(sums)
+    assert energy["energy_balance_error"][0] <= 1e-4 and energy["mean_harvested_power_w"][0] > 0
+    with pytest.raises(ValueError, match="open circuit"):
+        inductive.step(np.inf)
+    fast = rsa.absorber.generator.model_copy(update={"inductance_h": 1e-5})
+    with pytest.raises(ValueError, match="electrical time constant"):
+        QuarterCarSimulator(rsa.absorber.model_copy(update={"generator": fast}),
+                            installation=rsa.installation)  # fmt: skip

@@ -74,6 +74,11 @@ class QuarterCarTask:
             act.min_damping_n_s_per_m,
             act.max_damping_n_s_per_m or self.short_circuit_damping,
         )
+        if gen.inductance_h > 0 and self.damping_range[0] == 0.0:
+            raise ValueError(
+                "the RSA generator has armature inductance, so open circuit is undefined: set "
+                "action.min_damping_n_s_per_m > 0"
+            )
         if not self.damping_range[0] < self.damping_range[1] <= self.short_circuit_damping:
             raise ValueError(
                 f"action damping range {self.damping_range} N s/m must rise within the "

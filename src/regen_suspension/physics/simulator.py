@@ -600,6 +600,7 @@ class QuarterCarSimulator:
             raise ValueError("vehicle: give a QuarterCar or a non-empty sequence of them")
         self.kind, self.absorber_params = absorber_kernel_parameters(absorber)
         self._check_stroke_fits()
+        self._check_electrical_time_constant(config.physics_step_s)
         rk_a, rk_b, rk_c = RK_METHODS[config.integrator]
         self._rk = (np.array(rk_a, float), np.array(rk_b, float), np.array(rk_c, float))
         self.wk = wk_discrete(1.0 / config.physics_step_s)
@@ -610,6 +611,19 @@ class QuarterCarSimulator:
         self._last_command = (None, None)
 
     # -- set-up ---------------------------------------------------------------------------------
+    def _check_electrical_time_constant(self, step: float) -> None:
+        """An armature inductance is a state with time constant down to L/R_a (short
+        circuit); explicit Runge-Kutta needs the step below about twice that."""
+        if self.kind != RSA or self.absorber_params[A_IND] == 0.0:
+            return
+        tau = self.absorber_params[A_IND] / self.absorber_params[A_RA]
+        if step > 2.0 * tau:
+            raise ValueError(
+                f"inductance_h={self.absorber_params[A_IND]:.3g} H gives an electrical time "
+                f"constant L/R_a = {tau:.3g} s, too short for physics_step_s={step}: use a step "
+                f"<= {2 * tau:.3g} s, or inductance_h = 0 (quasi-static current)"
+            )
+
     def _check_stroke_fits(self) -> None:
         if self.kind != RSA:
             return
@@ -767,7 +781,11 @@ class QuarterCarSimulator:
             values = np.ascontiguousarray(np.broadcast_to(values, (self.n_cars,)))
         if not (values >= 0.0).all() or (self._finite_command and not np.isfinite(values).all()):
             name = "load resistance (ohm)" if self.kind == RSA else "damping (N s/m)"
-            limits = "finite and >= 0" if self._finite_command else ">= 0 (inf: open circuit)"
+            limits = ">= 0 (inf: open circuit)"
+            if self.kind == LINEAR:
+                limits = "finite and >= 0"
+            elif self._finite_command:
+                limits = "finite and >= 0 (open circuit is undefined with armature inductance)"
             raise ValueError(f"command {name} must be {limits}; got {values.tolist()}")
         if isinstance(command, float):  # immutable: safe to reuse its validated array
             self._last_command = (command, values)
