@@ -12,16 +12,29 @@ from typing import Any
 from . import __version__
 
 
+#: What results depend on: a change here (uncommitted) marks the commit ``-dirty``; result
+#: files written into ``experiments/`` do not.
+SOURCE_PATHS = ("src", "envs", "agents", "pyproject.toml")
+
+
 def git_commit() -> str:
-    """The source tree's commit (with ``-dirty`` for uncommitted changes), or ``unknown``."""
+    """The source tree's commit (with ``-dirty`` for uncommitted source changes), or
+    ``unknown`` outside a git checkout."""
     here = Path(__file__).resolve().parent
     try:
         commit = subprocess.run(
             ["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, check=True
         ).stdout.strip()
-        dirty = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no"],
+        top = subprocess.run(
+            ["git", "rev-parse", "--show-toplevel"],
             cwd=here,
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no", "--", *SOURCE_PATHS],
+            cwd=top,
             capture_output=True,
             text=True,
             check=True,
