@@ -11,7 +11,6 @@ from typing import Any
 
 from . import __version__
 
-
 #: What results depend on: a change here (uncommitted) marks the commit ``-dirty``; result
 #: files written into ``experiments/`` do not.
 SOURCE_PATHS = ("src", "envs", "agents", "pyproject.toml")
