@@ -47,7 +47,8 @@ class QuarterCarTask:
         self.steps = np.zeros(n_envs, dtype=np.int64)
         self.road_class = ["C"] * n_envs
         self._started = False
-        self._snapshot = np.zeros((n_envs, N_TERMS))
+        # the simulator's running sums at the last step: ∫a_w², harvested, ∫s², hits, ∫ΔF²
+        self._snapshot = np.zeros((n_envs, 5))
         # work arrays of the compiled per-step bookkeeping
         rate = config.action.rate_limit_per_s
         self._max_change = np.inf if rate is None else rate * self.dt
