@@ -25,3 +25,19 @@ def test_write_atomic_keeps_the_old_file_when_writing_fails(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["table.csv"]
     write_atomic(target, "new\n")
     assert target.read_text() == "new\n"
+
+
+def test_core_works_without_the_training_extra():
+    """The physics, metrics and CLI need no gymnasium/torch: block gymnasium and import."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys; sys.modules['gymnasium'] = None\n"
+        "import regen_suspension\n"
+        "from regen_suspension.physics.simulator import QuarterCarSimulator\n"
+        "from regen_suspension.cli import main\n"
+        "assert 'torch' not in sys.modules and 'stable_baselines3' not in sys.modules\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
