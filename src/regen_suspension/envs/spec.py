@@ -13,9 +13,9 @@ from typing import Any, Literal
 from pydantic import Field, field_validator, model_validator
 
 from ..config import FrozenModel
-from ..physics.presets import RSA_PRESETS, VEHICLES
+from ..physics.presets import check_preset_name
 from ..physics.road import class_gd_n0
-from ..physics.simulator import SENSOR_NAMES, SimulationConfig
+from ..physics.simulator import SimulationConfig
 
 #: The repository's folder of named specs (present in a source checkout).
 SPEC_FOLDER = Path(__file__).resolve().parents[3] / "envs"
@@ -30,7 +30,6 @@ FULL_STATE_CHANNELS = (
     "deflection_m", "tire_deflection_m", "body_velocity_m_s", "wheel_velocity_m_s",
     "generator_current_a", "vehicle_speed_m_s", "previous_action",
 )  # fmt: skip
-assert "rotor_speed_rad_s" in SENSOR_NAMES  # the simulator channel behind generator_speed
 
 
 class ActionConfig(FrozenModel):
@@ -126,10 +125,7 @@ class QuarterCarEnvConfig(FrozenModel):
     @field_validator("vehicle", "rsa_preset")
     @classmethod
     def _known_name(cls, value: str, info) -> str:
-        table = VEHICLES if info.field_name == "vehicle" else RSA_PRESETS
-        if value not in table:
-            raise ValueError(f"unknown {info.field_name} {value!r}; valid: {', '.join(table)}")
-        return value
+        return check_preset_name(info.field_name, value)
 
     @field_validator("road_classes")
     @classmethod

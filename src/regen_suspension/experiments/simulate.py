@@ -12,7 +12,7 @@ from pydantic import Field, field_validator, model_validator
 from ..config import FrozenModel
 from ..metrics.energy import energy_metrics_from_sums
 from ..metrics.ride import ride_metrics_from_sums
-from ..physics.presets import RSA_PRESETS, VEHICLES, passive_absorber
+from ..physics.presets import RSA_PRESETS, VEHICLES, check_preset_name, passive_absorber
 from ..physics.road import IsoRoad, class_gd_n0
 from ..physics.simulator import QuarterCarSimulator, SimulationConfig
 from ..provenance import provenance
@@ -37,12 +37,7 @@ class SimulateSpec(FrozenModel):
     @field_validator("vehicle", "rsa_preset")
     @classmethod
     def _known_name(cls, value: str, info) -> str:
-        table, what = (
-            (VEHICLES, "vehicle") if info.field_name == "vehicle" else (RSA_PRESETS, "RSA preset")
-        )
-        if value not in table:
-            raise ValueError(f"unknown {what} {value!r}; valid: {', '.join(table)}")
-        return value
+        return check_preset_name(info.field_name, value)
 
     @field_validator("road_class")
     @classmethod

@@ -94,6 +94,14 @@ def prototype_rsa() -> RsaPreset:
 RSA_PRESETS = {"vehicle": vehicle_scale_rsa, "prototype": prototype_rsa}
 
 
+def check_preset_name(field: str, name: str) -> str:
+    """Validate a ``vehicle`` or ``rsa_preset`` name; the error lists the valid ones."""
+    table = VEHICLES if field == "vehicle" else RSA_PRESETS
+    if name not in table:
+        raise ValueError(f"unknown {field} {name!r}; valid: {', '.join(table)}")
+    return name
+
+
 def passive_absorber(kind: str, damping_n_s_per_m: float | None = None):
     """A linear (``damping_n_s_per_m`` or the reference) or the default hydraulic damper."""
     if kind == "linear":
