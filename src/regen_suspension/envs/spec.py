@@ -13,8 +13,8 @@ from typing import Any, Literal
 from pydantic import Field, field_validator, model_validator
 
 from ..config import FrozenModel
-from ..physics.presets import check_preset_name
-from ..physics.road import class_gd_n0
+from ..physics.presets import RsaPresetName, VehicleName
+from ..physics.road import RoadClass
 from ..physics.simulator import SimulationConfig
 
 #: The repository's folder of named specs (present in a source checkout).
@@ -111,9 +111,11 @@ class TerminationConfig(FrozenModel):
 class QuarterCarEnvConfig(FrozenModel):
     """Everything the environment depends on (SI units)."""
 
-    vehicle: str = "passenger"
-    rsa_preset: str = "vehicle"
-    road_classes: tuple[str, ...] = Field(("C",), min_length=1, description="drawn per episode")
+    vehicle: VehicleName = "passenger"
+    rsa_preset: RsaPresetName = "vehicle"
+    road_classes: tuple[RoadClass, ...] = Field(
+        ("C",), min_length=1, description="drawn per episode"
+    )
     speed_range_m_s: tuple[float, float] = Field((20.0, 20.0), description="uniform per episode")
     episode_duration_s: float = Field(30.0, gt=0)
     simulation: SimulationConfig = Field(default_factory=SimulationConfig)
@@ -121,18 +123,6 @@ class QuarterCarEnvConfig(FrozenModel):
     observation: ObservationConfig = Field(default_factory=ObservationConfig)
     reward: RewardConfig = Field(default_factory=RewardConfig)
     termination: TerminationConfig = Field(default_factory=TerminationConfig)
-
-    @field_validator("vehicle", "rsa_preset")
-    @classmethod
-    def _known_name(cls, value: str, info) -> str:
-        return check_preset_name(info.field_name, value)
-
-    @field_validator("road_classes")
-    @classmethod
-    def _known_classes(cls, value: tuple[str, ...]) -> tuple[str, ...]:
-        for road_class in value:
-            class_gd_n0(road_class)
-        return value
 
     @model_validator(mode="after")
     def _check(self) -> QuarterCarEnvConfig:

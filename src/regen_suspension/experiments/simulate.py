@@ -7,13 +7,19 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import Field, field_validator, model_validator
+from pydantic import Field, model_validator
 
 from ..config import FrozenModel
 from ..metrics.energy import energy_metrics_from_sums
 from ..metrics.ride import ride_metrics_from_sums
-from ..physics.presets import RSA_PRESETS, VEHICLES, check_preset_name, passive_absorber
-from ..physics.road import IsoRoad, class_gd_n0
+from ..physics.presets import (
+    RSA_PRESETS,
+    VEHICLES,
+    RsaPresetName,
+    VehicleName,
+    passive_absorber,
+)
+from ..physics.road import IsoRoad, RoadClass
 from ..physics.simulator import QuarterCarSimulator, SimulationConfig
 from ..provenance import provenance
 
@@ -26,24 +32,13 @@ class SimulateSpec(FrozenModel):
     load_resistance_ohm: float | None = Field(
         None, ge=0, allow_inf_nan=True, description="RSA only (ohm, inf: open circuit)"
     )
-    rsa_preset: str = "vehicle"
-    road_class: str = "C"
+    rsa_preset: RsaPresetName = "vehicle"
+    road_class: RoadClass = "C"
     speed_m_s: float = Field(20.0, gt=0)
     duration_s: float = Field(300.0, gt=0)
     seed: int = Field(0, ge=0)
-    vehicle: str = "passenger"
+    vehicle: VehicleName = "passenger"
     simulation: SimulationConfig = Field(default_factory=SimulationConfig)
-
-    @field_validator("vehicle", "rsa_preset")
-    @classmethod
-    def _known_name(cls, value: str, info) -> str:
-        return check_preset_name(info.field_name, value)
-
-    @field_validator("road_class")
-    @classmethod
-    def _known_class(cls, value: str) -> str:
-        class_gd_n0(value)  # raises, listing the valid classes
-        return value
 
     @model_validator(mode="after")
     def _commands_match(self) -> SimulateSpec:

@@ -4,6 +4,9 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Annotated
+
+from pydantic import AfterValidator
 
 from .absorber import Friction, RegenerativeAbsorber
 from .damper import HydraulicDamper, LinearDamper
@@ -94,12 +97,18 @@ def prototype_rsa() -> RsaPreset:
 RSA_PRESETS = {"vehicle": vehicle_scale_rsa, "prototype": prototype_rsa}
 
 
-def check_preset_name(field: str, name: str) -> str:
-    """Validate a ``vehicle`` or ``rsa_preset`` name; the error lists the valid ones."""
-    table = VEHICLES if field == "vehicle" else RSA_PRESETS
-    if name not in table:
-        raise ValueError(f"unknown {field} {name!r}; valid: {', '.join(table)}")
-    return name
+def _known(table: dict, what: str):
+    def check(name: str) -> str:
+        if name not in table:
+            raise ValueError(f"unknown {what} {name!r}; valid: {', '.join(table)}")
+        return name
+
+    return AfterValidator(check)
+
+
+#: Config field types: a preset name, validated with the valid ones listed on error.
+VehicleName = Annotated[str, _known(VEHICLES, "vehicle")]
+RsaPresetName = Annotated[str, _known(RSA_PRESETS, "rsa_preset")]
 
 
 def passive_absorber(kind: str, damping_n_s_per_m: float | None = None):

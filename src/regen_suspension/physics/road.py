@@ -23,7 +23,7 @@ from typing import Annotated, Literal
 
 import numba
 import numpy as np
-from pydantic import Field, field_validator, model_validator
+from pydantic import AfterValidator, Field, field_validator, model_validator
 
 from ..config import FrozenModel
 from ._array import FloatArray
@@ -41,6 +41,15 @@ def class_gd_n0(road_class: str) -> float:
             f"unknown road class {road_class!r}; valid classes are {', '.join(ISO_CLASSES)}"
         )
     return 16e-6 * 4.0 ** ISO_CLASSES.index(road_class)
+
+
+def _check_road_class(value: str) -> str:
+    class_gd_n0(value)  # raises, listing the valid classes
+    return value
+
+
+#: Config field type: an ISO 8608 class letter, validated with the valid ones listed on error.
+RoadClass = Annotated[str, AfterValidator(_check_road_class)]
 
 
 def classify(gd_n0_m3: float) -> str:
@@ -113,16 +122,10 @@ class IsoRoad(FrozenModel):
     """An ISO 8608 random road class with its waviness and spatial band."""
 
     kind: Literal["iso8608"] = "iso8608"
-    road_class: str = Field("C", description="ISO 8608 class A..H (geometric-mean G_d(n0))")
+    road_class: RoadClass = Field("C", description="ISO 8608 class A..H (geometric-mean G_d(n0))")
     waviness: float = Field(2.0, gt=0, description="w, PSD slope exponent (ISO: 2)")
     n_min_cycles_per_m: float = Field(ISO_BAND[0], gt=0, description="lowest spatial frequency")
     n_max_cycles_per_m: float = Field(ISO_BAND[1], gt=0, description="highest spatial frequency")
-
-    @field_validator("road_class")
-    @classmethod
-    def _known_class(cls, value: str) -> str:
-        class_gd_n0(value)  # raises with the valid classes listed
-        return value
 
     @model_validator(mode="after")
     def _band(self) -> IsoRoad:
