@@ -106,12 +106,6 @@ class DiscreteFilter:
     def order(self) -> int:
         return self.b.shape[0]
 
-    def dense_a(self) -> np.ndarray:
-        a = np.zeros((self.order, self.order))
-        for j, block in enumerate(self.blocks):
-            a[2 * j : 2 * j + 2, 2 * j : 2 * j + 2] = block
-        return a
-
 
 def _modal_form(a, b, c):
     """Similarity transform to real 2x2 blocks: for λ = α + iβ with eigenvector v_r + i v_i,

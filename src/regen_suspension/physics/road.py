@@ -263,11 +263,6 @@ class MeasuredRoad(FrozenModel):
         return RoadProfile(spacing_m, z, {"kind": "measured", "path": str(self.path)})
 
 
-Road = Annotated[
-    IsoRoad | SineRoad | BumpRoad | StepRoad | MeasuredRoad, Field(discriminator="kind")
-]
-
-
 def read_profile_csv(path: Path) -> tuple[FloatArray, FloatArray]:
     """Read ``distance_m, elevation_m`` rows; raise ValueError naming the line of bad input."""
     path = Path(path)

@@ -30,7 +30,12 @@ from ..config import FrozenModel
 from ..metrics.iso2631 import filter_step, wk_discrete
 from .absorber import PaperForceModel, RegenerativeAbsorber, absorber_force_terms
 from .battery import Battery
-from .damper import HydraulicDamper, LinearDamper, digressive_damper_force
+from .damper import (
+    HydraulicDamper,
+    LinearDamper,
+    digressive_damper_force,
+    linear_damper_force,
+)
 from .generator import (
     ResistiveGenerator,
     inductive_current_rate,
@@ -111,7 +116,7 @@ def _absorber(kind, ap, command, x, xd, current):
     """(inertance kg, force N, damper loss, harvested, copper, threshold, friction W,
     current A, di/dt A/s, rotor speed rad/s) at absorber stroke x (m), stroke rate xd (m/s)."""
     if kind == LINEAR:
-        force = -command * xd
+        force = linear_damper_force(xd, command)
         return 0.0, force, -force * xd, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     if kind == HYDRAULIC:
         force = _digressive(xd, ap[0], ap[1], ap[2], ap[3], ap[4], ap[5])
