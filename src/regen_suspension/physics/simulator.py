@@ -98,6 +98,8 @@ TRACE_NAMES = (
 N_TRACE = len(TRACE_NAMES)
 # per-car battery state: state of charge, energy stored (J), energy curtailed (J)
 B_SOC, B_STORED, B_CURTAILED = range(3)
+#: per-car status codes (``QuarterCarSimulator.status``): a failed car is frozen
+FAILURE_NONE, FAILURE_STROKE, FAILURE_NONFINITE = 0, 1, 2
 #: cars interleaved by one thread of the kernel
 CHUNK = 16
 
@@ -327,13 +329,21 @@ def _advance_cars(
         harvested_before = np.empty(CHUNK)
         road_z = np.empty(CHUNK)
         road_slope = np.empty(CHUNK)
+        y_start = np.empty((CHUNK, n_state))  # each car's state before the step: restored on failure
+        code_now = np.zeros(CHUNK, dtype=np.int64)
+        done = np.zeros(CHUNK, dtype=np.int64)  # physics steps completed by each car
         for c in range(last - first):
             harvested_before[c] = y[first + c, E_HARVESTED]
         for step in range(n_sub):
             for st in range(stages):
                 for c in range(last - first):
                     i = first + c
+                    if status[i] != 0:
+                        continue  # a failed car stays frozen until it is restarted
                     if st == 0:
+                        code_now[c] = 0
+                        for j in range(n_state):
+                            y_start[c, j] = y[i, j]
                         for j in range(n_state):
                             y_stage[c, j] = y[i, j]
                     else:
@@ -358,7 +368,7 @@ def _advance_cars(
                         out,
                     )
                     if code != 0:
-                        status[i] = code
+                        code_now[c] = code
                     if st == 0:
                         a_w = filter_step(wk_blocks, wk_b, wk_c, wk_d, wk_state[i], aux[c, X_AS])
                         static_load = (veh[i, V_MS] + veh[i, V_MU]) * veh[i, V_G]
@@ -369,31 +379,40 @@ def _advance_cars(
                             _record(trace[i, step], t0[i] + step * h, z_r, y[i], aux[c], a_w)
             for c in range(last - first):
                 i = first + c
+                if status[i] != 0:
+                    continue
+                finite = True
                 for j in range(n_state):
                     acc = 0.0
                     for st in range(stages):
                         acc += rk_b[st] * k[c, st, j]
                     y[i, j] += h * acc
+                    finite = finite and np.isfinite(y[i, j])
+                if not finite:
+                    code_now[c] = 2
+                if code_now[c] != 0:  # keep the last valid state; stop this car here
+                    status[i] = code_now[c]
+                    for j in range(n_state):
+                        y[i, j] = y_start[c, j]
+                else:
+                    done[c] += 1
         for c in range(last - first):
             i = first + c
-            t_end = t0[i] + n_sub * h
+            t_end = t0[i] + done[c] * h
             z_r, slope = road_sample(road[i], spacing, distance0[i] + speed[i] * t_end)
             _rhs(y[i], veh[i], kind, ap, command[i], z_r, speed[i] * slope, k[c, 0], aux[c])
             for j in range(N_AUX):
                 sensors[i, j] = aux[c, j]
             sensors[i, N_AUX] = z_r
-            for j in range(n_state):
-                if not np.isfinite(y[i, j]):
-                    status[i] = 2
             # battery (B_SOC, B_STORED, B_CURTAILED); parameters (efficiency, capacity J)
             delivered = battery_params[0] * (y[i, E_HARVESTED] - harvested_before[c])
             stored = min(delivered, (1.0 - battery[i, B_SOC]) * battery_params[1])
             battery[i, B_SOC] += stored / battery_params[1]
             battery[i, B_STORED] += stored
             battery[i, B_CURTAILED] += delivered - stored
+            t0[i] = t_end  # the car's clock: a failed car's stops at its last valid state
     worst = 0
     for i in range(n_cars):
-        t0[i] += n_sub * h  # the cars' clocks
         worst = max(worst, status[i])
     return worst
 
@@ -805,11 +824,16 @@ class QuarterCarSimulator:
         substeps, channels) receives every physics sample if given."""
         if self.n_cars == 0:
             raise RuntimeError("call reset() before step()")
-        self.step_trusted(self._command(command), trace)
+        if self.step_trusted(self._command(command), trace):
+            self._raise_status()
 
-    def step_trusted(self, cmd: np.ndarray, trace: np.ndarray | None = None) -> None:
+    def step_trusted(self, cmd: np.ndarray, trace: np.ndarray | None = None) -> int:
         """:meth:`step` for a command array already known valid (contiguous float64, one per
-        car, in the absorber's range): the environments' fast path."""
+        car, in the absorber's range): the environments' fast path. It does not raise for a
+        car that fails (its stroke leaves the mechanism or its state turns non-finite): that
+        car is frozen in its last valid state with ``status[car]`` set (``FAILURE_*``, see
+        :meth:`failure_reason`) until :meth:`reset_cars` restarts it, while the others go on.
+        Returns the worst status of the batch (0: every car runs)."""
         n_sub = self._substeps
         t_end = self.time + self._interval
         if t_end > self._road_time_limit * (1 + 1e-12):
@@ -822,8 +846,7 @@ class QuarterCarSimulator:
         code = self._kernel(cmd, n_sub, trace)
         self._held_command = cmd
         self.time = t_end
-        if code:
-            self._raise_status()
+        return code
 
     def _kernel(self, command: np.ndarray, n_sub: int, trace: np.ndarray | None) -> int:
         """Advance by ``n_sub`` physics steps (the cars' clocks too); the worst status code."""
@@ -842,14 +865,24 @@ class QuarterCarSimulator:
             self._battery_params, self.status, self.sensors,
         )  # fmt: skip
 
+    def failure_reason(self, car: int) -> str | None:
+        """Why car ``car`` stopped (None if it runs), with its own clock: the time since its
+        (re)start at which it was frozen in its last valid state."""
+        code = int(self.status[car])
+        if code == FAILURE_NONE:
+            return None
+        t = f"t = {self.car_time[car]:.6g} s after its start"
+        if code == FAILURE_STROKE:
+            return (
+                f"car {car}: the absorber stroke reached its mechanism's end at {t}; the end "
+                "stops are too soft for this road"
+            )
+        return f"car {car}: the state became non-finite at {t}"
+
     def _raise_status(self) -> None:
         i = int(np.flatnonzero(self.status)[0])
-        if self.status[i] == 1:
-            raise StrokeLimitError(
-                f"car {i}: the absorber stroke reached its mechanism's end before t = "
-                f"{self.time:.4g} s; the end stops are too soft for this road"
-            )
-        raise FloatingPointError(f"car {i}: non-finite state before t = {self.time:.4g} s")
+        error = StrokeLimitError if self.status[i] == FAILURE_STROKE else FloatingPointError
+        raise error(self.failure_reason(i))
 
     def sums(self) -> RunSums:
         st = self.stats
