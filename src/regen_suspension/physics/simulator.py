@@ -329,7 +329,7 @@ def _advance_cars(
         harvested_before = np.empty(CHUNK)
         road_z = np.empty(CHUNK)
         road_slope = np.empty(CHUNK)
-        y_start = np.empty((CHUNK, n_state))  # each car's state before the step: restored on failure
+        y_start = np.empty((CHUNK, n_state))  # state before the step: restored on failure
         code_now = np.zeros(CHUNK, dtype=np.int64)
         done = np.zeros(CHUNK, dtype=np.int64)  # physics steps completed by each car
         for c in range(last - first):
