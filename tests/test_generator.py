@@ -139,12 +139,14 @@ def test_inductance_relaxes_to_the_quasi_static_current():
     assert out.harvested_power_w == pytest.approx((0.5 * current) ** 2 * r_load)
 
 
-def test_inductance_needs_the_current_state_and_a_finite_load():
+def test_inductance_needs_the_current_state_and_no_interrupted_current():
     lag = MACHINE.model_copy(update={"inductance_h": 1e-3})
     with pytest.raises(ValueError, match="current_a"):
         lag.evaluate(100.0, 1.0)
     with pytest.raises(ValueError, match="open circuit"):
-        lag.evaluate(100.0, np.inf, current_a=0.0)
+        lag.evaluate(100.0, np.inf, current_a=2.0)
+    idle = lag.evaluate(100.0, np.inf, current_a=0.0)  # open circuit: no current can start
+    assert idle.current_rate_a_s == 0.0 and idle.harvested_power_w == 0.0
     with pytest.raises(ValueError, match="inductance_h > 0"):
         MACHINE.evaluate(100.0, 1.0, current_a=0.0)
 

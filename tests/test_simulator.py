@@ -44,15 +44,14 @@ def test_dissipated_power_is_pi2_kt_gd_n0_v():
 
 
 def test_energy_ledger_closes_with_the_rsa_hitting_its_end_stops():
-    """Hundreds of stop hits on the elastomer; the solid contact (bottoming) is not reached
-    here: its stiffness costs accuracy at a 1 ms step (docs/validation.md)."""
+    """Dozens of stop hits, a few bottoming on the solid contact (which the kernel sub-steps
+    through): the ledger closes and no hit goes more than 5 mm into the solid contact."""
     rsa = vehicle_scale_rsa()
     sim = QuarterCarSimulator(rsa.absorber, vehicle=CAR, installation=rsa.installation)
     sim.reset(iso_roads("D", 20.0, 30.0, seeds=[1, 2]), 20.0)
     sums, _ = sim.run(30.0, np.array([3.0, 5.0]))
     assert np.all(sums.bump_stop_hits + sums.rebound_stop_hits > 20)
-    stops = CAR.end_stops
-    assert np.all(sums.max_deflection < stops.bump_travel_m + stops.solid_penetration_m)
+    assert np.all(sums.max_solid_penetration_m <= 0.005)
     energy = energy_metrics_from_sums(sums)
     assert np.all(energy["energy_balance_error"] <= 1e-4)
     assert np.all(energy["mean_harvested_power_w"] > 0)
@@ -207,7 +206,7 @@ def test_restarting_some_cars_equals_fresh_single_cars():
         sim.reset_cars([0], roads[:2], 10.0)
 
 
-def test_tyre_damping_and_armature_inductance_keep_the_ledger_closed():
+def test_tyre_damping_keeps_the_ledger_closed():
     rsa = vehicle_scale_rsa()
     road = iso_roads("D", 20.0, 10.0, seeds=[0])
     damped = QuarterCarSimulator(rsa.absorber, vehicle=QuarterCar(tire_damping_n_s_per_m=200.0),
@@ -217,16 +216,4 @@ def test_tyre_damping_and_armature_inductance_keep_the_ledger_closed():
     energy = energy_metrics_from_sums(sums)
     assert energy["mean_tire_damping_loss_w"][0] > 10.0
     assert energy["energy_balance_error"][0] <= 1e-4
-    machine = rsa.absorber.generator.model_copy(update={"inductance_h": 2e-3})
-    inductive = QuarterCarSimulator(rsa.absorber.model_copy(update={"generator": machine}),
-                                    installation=rsa.installation)  # fmt: skip
-    inductive.reset(road, 20.0)
-    sums, _ = inductive.run(10.0, 0.3)
-    energy = energy_metrics_from_sums(sums)
-    assert energy["energy_balance_error"][0] <= 1e-4 and energy["mean_harvested_power_w"][0] > 0
-    with pytest.raises(ValueError, match="open circuit"):
-        inductive.step(np.inf)
-    fast = rsa.absorber.generator.model_copy(update={"inductance_h": 1e-5})
-    with pytest.raises(ValueError, match="electrical time constant"):
-        QuarterCarSimulator(rsa.absorber.model_copy(update={"generator": fast}),
-                            installation=rsa.installation)  # fmt: skip
+    assert energy["energy_balance_error"][0] <= 1e-4

@@ -6,6 +6,10 @@ axis 0). See ``docs/physics.md`` for the derivations.
 
 from importlib.metadata import PackageNotFoundError, version
 
+from . import _numba_cache
+
+_numba_cache.configure()  # before any kernel is compiled
+
 try:
     __version__ = version("regen-suspension")
 except PackageNotFoundError:  # running from a source tree that was never installed

@@ -31,8 +31,15 @@ from ..config import FrozenModel
 from ._array import FloatArray, as_float_array
 from ._formula import formula
 from .gears import EpicyclicGear
-from .generator import GeneratorOutput, ResistiveGenerator, TestBenchGenerator
-from .mechanism import ArmMechanism
+from .generator import (
+    GeneratorOutput,
+    ResistiveGenerator,
+    TestBenchGenerator,
+    inductive_current_split,
+    machine_power_split,
+    quasi_static_current,
+)
+from .mechanism import ArmMechanism, arm_transmission
 from .prototype import (
     PROTOTYPE_PLATE_INERTIA_KG_M2,
     PROTOTYPE_ROTOR_INERTIA_KG_M2,
@@ -59,6 +66,51 @@ def absorber_force_terms(g, g_slope, lever, inertia_gain, v, ratio, torque, mesh
     friction_force = -lever * mesh_torque + linkage
     friction_loss = mesh_torque * g * v - linkage * v
     return inertance, velocity_squared, generator_force, friction_force, friction_loss
+
+
+# -- the compiled port: kernel parameters (layout ``A_*``) and the per-sample formula ----------
+RSA_KIND = 2  # kernel kind code (the passive dampers' are in .damper)
+(A_REST, A_TOGGLE, A_FOLD, A_HALFP, A_XMIN, A_XMAX, A_RATIO, A_JTOT, A_MESH, A_FC, A_CV, A_VS,
+ A_K, A_RA, A_IND, A_VD, A_IRATED, A_PRATED) = range(18)  # fmt: skip
+N_RSA_PARAMETERS = 18
+
+
+@formula
+def rsa_port(ap, load, x, xd, current):
+    """The RSA at stroke x (m, inside the mechanism), stroke rate xd (m/s), load (ohm) and
+    armature current state (A, used only with inductance), from the kernel parameters ``ap``
+    of :meth:`RegenerativeAbsorber.kernel_parameters`. Scalars; compiled into the kernel.
+
+    Returns (inertance kg, force without the inertial term N, electrical power out of the
+    armature W (``e i - i^2 R_a - V_d |i|``: the load's power plus, with inductance, the
+    magnetic power), copper W, threshold W, friction W, current A, current forcing N A/s and
+    decay λ 1/s (``di/dt = N - λ i``; zero without inductance), rotor speed rad/s, and the
+    port's largest incremental damping at the plate N s/m, which sets the step size)."""
+    _, g, g_slope = arm_transmission(x, ap[A_REST], ap[A_TOGGLE], ap[A_FOLD], ap[A_HALFP])
+    ratio = ap[A_RATIO]
+    rotor_speed = ratio * g * xd
+    k, r_a, inductance, v_d = ap[A_K], ap[A_RA], ap[A_IND], ap[A_VD]
+    if inductance > 0.0:
+        i = current
+        forcing, decay = inductive_current_split(
+            rotor_speed, i, load, k, r_a, inductance, v_d, ap[A_IRATED]
+        )
+    else:
+        i = quasi_static_current(rotor_speed, load, k, r_a, v_d, ap[A_IRATED], ap[A_PRATED])
+        forcing, decay = 0.0, 0.0
+    torque, electrical, copper, threshold, _ = machine_power_split(
+        rotor_speed, i, 0.0, k, r_a, 0.0, v_d
+    )
+    inertance, v2, gen_force, fric_force, fric_loss = absorber_force_terms(
+        g, g_slope, g, ap[A_JTOT], xd, ratio, torque, ap[A_MESH], ap[A_FC], ap[A_CV], ap[A_VS]
+    )
+    lever = ratio * g
+    damping = lever * lever * k * k / (r_a + load) * (1.0 + ap[A_MESH])
+    damping += ap[A_FC] / ap[A_VS] + ap[A_CV]
+    return (
+        inertance, v2 + gen_force + fric_force, electrical, copper, threshold, fric_loss, i,
+        forcing, decay, rotor_speed, damping,
+    )  # fmt: skip
 
 
 Generator = Annotated[TestBenchGenerator | ResistiveGenerator, Field(discriminator="kind")]
@@ -220,6 +272,37 @@ class RegenerativeAbsorber(FrozenModel):
         """Physical reflected inertance J_tot g(x)^2 (kg) at the upper plate."""
         g, _ = self.mechanism.transmission(stroke_m)
         return self.total_inertia_kg_m2 * g * g
+
+    def kernel_parameters(self) -> tuple[int, np.ndarray]:
+        """(kind, parameter vector in the layout ``A_*``) for the kernel's :func:`rsa_port`;
+        rejects what a vehicle simulation cannot run."""
+        if isinstance(self.force_model, PaperForceModel):
+            raise ValueError(
+                "the paper force model is not energy-consistent and cannot drive a vehicle "
+                "model; use the physical force model"
+            )
+        gen = self.generator
+        if not isinstance(gen, ResistiveGenerator):
+            raise ValueError(
+                "the quarter car needs a load-controllable generator (kind 'resistive'); the "
+                "test-bench law has no load command (see calibrate_to_test_bench)"
+            )
+        mech, fr = self.mechanism, self.friction
+        params = np.empty(N_RSA_PARAMETERS)
+        params[[A_REST, A_TOGGLE, A_FOLD, A_HALFP]] = mech.closure_coefficients
+        params[A_XMIN], params[A_XMAX] = mech.stroke_min_m, mech.stroke_max_m
+        params[A_RATIO] = self.gear_ratio
+        params[A_JTOT] = self.total_inertia_kg_m2
+        params[A_MESH] = self.mesh_loss_factor
+        params[A_FC] = fr.coulomb_force_n
+        params[A_CV] = fr.viscous_coefficient_n_s_per_m
+        params[A_VS] = fr.smoothing_velocity_m_s
+        params[A_K] = gen.emf_constant_v_s_per_rad
+        params[A_RA] = gen.armature_resistance_ohm
+        params[A_IND] = gen.inductance_h
+        params[A_VD] = gen.threshold_voltage_v
+        params[A_IRATED], params[A_PRATED] = gen.kernel_ratings
+        return RSA_KIND, params
 
     # -- the port ----------------------------------------------------------------------------
     def evaluate(

@@ -51,11 +51,19 @@ def digressive_damper_force(
     return where(velocity >= 0.0, -rebound, compression)
 
 
+#: kernel kind codes of the passive dampers (the RSA's is in :mod:`.absorber`)
+LINEAR_KIND, HYDRAULIC_KIND = 0, 1
+
+
 class LinearDamper(FrozenModel):
     """Linear viscous damper ``F = -c v``."""
 
     kind: Literal["linear"] = "linear"
     coefficient_n_s_per_m: float = Field(1500.0, ge=0, description="c (N s/m)")
+
+    def kernel_parameters(self) -> tuple[int, np.ndarray]:
+        """(kind, parameters) for the kernel: the coefficient is the command (N s/m)."""
+        return LINEAR_KIND, np.zeros(1)
 
     def force(self, velocity_m_s):
         return linear_damper_force(
@@ -93,6 +101,15 @@ class HydraulicDamper(FrozenModel):
             self.compression_high_n_s_per_m,
             self.compression_knee_m_s,
         )
+
+    def kernel_parameters(self) -> tuple[int, np.ndarray]:
+        """(kind, parameters) for the kernel: the arguments of the force formula."""
+        return HYDRAULIC_KIND, np.array(self.coefficients)
+
+    @property
+    def max_slope_n_s_per_m(self) -> float:
+        """The steepest slope of the force law (N s/m): its largest damping."""
+        return max(self.coefficients[i] for i in (0, 1, 3, 4))
 
     def force(self, velocity_m_s):
         return digressive_damper_force(

@@ -212,15 +212,34 @@ def quasi_static_current(speed, r_load, k, r_a, v_d, rated_current, rated_power)
 
 
 @formula
-def inductive_current_rate(speed, current, r_load, k, r_a, inductance, v_d, rated_current):
-    """di/dt (A/s) with inductance: ``L di/dt = e - V_d sign(i) - (R_a + R_L) i`` while the
-    rectifier conducts (from rest once ``|e| > V_d``); no growth past the current rating."""
+def inductive_current_split(speed, current, r_load, k, r_a, inductance, v_d, rated_current):
+    """The armature equation with inductance split as ``di/dt = N - λ i`` (A/s): the decay
+    rate ``λ = (R_a + R_L)/L`` (1/s, inf at open circuit) and the forcing ``N`` (A/s).
+
+    ``L di/dt = e - V_d sign(i) - (R_a + R_L) i`` while the rectifier conducts (from rest once
+    ``|e| > V_d``); at the current rating the converter stops its growth (``N = λ i``). The
+    split lets the integrator treat the stiff ``-λ i`` exactly (exponential integrator), so
+    the update is stable for every load up to open circuit. Returns (N, λ)."""
     emf = k * speed
+    decay = (r_a + r_load) / inductance
     direction = where(current != 0.0, np.sign(current), np.sign(emf))
     conducting = (current != 0.0) | (np.abs(emf) > v_d)
-    rate = where(conducting, (emf - direction * v_d - (r_a + r_load) * current) / inductance, 0.0)
-    at_limit = (np.abs(current) >= rated_current) & (rate * current > 0.0)
-    return where(at_limit, 0.0, rate)
+    forcing = where(conducting, (emf - direction * v_d) / inductance, 0.0)
+    finite_decay = where(np.isinf(decay), 0.0, decay)  # open circuit: the current is 0
+    growing = (forcing - finite_decay * current) * current > 0.0
+    at_limit = (np.abs(current) >= rated_current) & growing
+    return where(at_limit, finite_decay * current, forcing), decay
+
+
+@formula
+def inductive_current_rate(speed, current, r_load, k, r_a, inductance, v_d, rated_current):
+    """di/dt (A/s) with inductance, ``N - λ i`` of :func:`inductive_current_split`. At open
+    circuit (λ = inf) only a zero current is defined, and it stays zero."""
+    forcing, decay = inductive_current_split(
+        speed, current, r_load, k, r_a, inductance, v_d, rated_current
+    )
+    open_circuit = np.isinf(decay)
+    return where(open_circuit, 0.0, forcing - where(open_circuit, 0.0, decay) * current)
 
 
 @formula
@@ -310,12 +329,13 @@ class ResistiveGenerator(FrozenModel):
         else:
             if current_a is None:
                 raise ValueError("inductance_h > 0: pass the armature current state current_a")
-            if np.any(np.isinf(r_load)):
-                raise ValueError(
-                    "open circuit (load_resistance_ohm = inf) is not defined with inductance: "
-                    "the inductor current cannot be interrupted; use a finite load"
-                )
             current = np.broadcast_to(as_float_array(current_a, "current_a"), w.shape)
+            if np.any(np.isinf(r_load) & (current != 0.0)):
+                raise ValueError(
+                    "open circuit (load_resistance_ohm = inf) with a non-zero current_a: an "
+                    "inductor current cannot be interrupted instantly (the simulator's "
+                    "exponential update lets it decay within the step)"
+                )
             rate = inductive_current_rate(
                 w, current, r_load, k, r_a, self.inductance_h, v_d, rated_current
             )

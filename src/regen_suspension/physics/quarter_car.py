@@ -34,33 +34,63 @@ def tyre_force(compression, compression_rate, k_t, c_t):
 
 
 @formula
-def stop_elastic(penetration, k1, k3, solid, k_solid):
-    """(force N, energy J) of one stop at a penetration (m, > 0 engaged): a progressive
-    elastomer ``k1 p + k3 p^3`` up to its solid height ``solid``, then a stiff linear contact
-    ``k_solid`` (the stop bottomed out)."""
+def stop_elastic(penetration, k1, k3, solid, k_solid, onset):
+    """(force N, energy J) of one stop at a penetration p (m, > 0 engaged): a progressive
+    elastomer ``k1 p + k3 p^3``, and past its solid height ``solid`` a stiff contact (the stop
+    bottomed out on its seat) whose stiffness rises smoothly to ``k_solid`` over ``onset`` (m),
+    as ``3t^2 - 2t^3``: a force with two continuous derivatives, which an explicit integrator
+    crosses without the error of a stiffness jump."""
     p = np.maximum(penetration, 0.0)
-    soft = np.minimum(p, solid)
-    hard = p - soft
-    soft_force = (k1 + k3 * soft * soft) * soft
-    force = soft_force + k_solid * hard
-    energy = (0.5 * k1 + 0.25 * k3 * soft * soft) * soft * soft
-    energy = energy + (soft_force + 0.5 * k_solid * hard) * hard
+    q = np.maximum(p - solid, 0.0)  # into the solid contact
+    t = np.minimum(q / onset, 1.0)
+    beyond = q - onset * t  # past the onset
+    t3 = t * t * t
+    onset_force = k_solid * onset * t3 * (1.0 - 0.5 * t)
+    force = (k1 + k3 * p * p) * p + onset_force + k_solid * beyond
+    energy = (0.5 * k1 + 0.25 * k3 * p * p) * p * p
+    energy = energy + k_solid * onset * onset * t3 * t * (0.25 - 0.1 * t)
+    energy = energy + (onset_force + 0.5 * k_solid * beyond) * beyond
     return force, energy
 
 
 @formula
-def stop_force(deflection, deflection_rate, bump_travel, rebound_travel, k1, k3, solid, k_solid, c):
+def stop_tangent_stiffness(penetration, k1, k3, solid, k_solid, onset):
+    """d(force)/d(penetration) of one stop (N/m) at a penetration (m); 0 when disengaged."""
+    p = np.maximum(penetration, 0.0)
+    t = np.minimum(np.maximum(p - solid, 0.0) / onset, 1.0)
+    return (penetration > 0.0) * (k1 + 3.0 * k3 * p * p + k_solid * t * t * (3.0 - 2.0 * t))
+
+
+@formula
+def stop_force(
+    deflection,
+    deflection_rate,
+    bump_travel,
+    rebound_travel,
+    k1,
+    k3,
+    solid,
+    k_solid,
+    onset,
+    c,
+    ramp,
+):
     """End-stop force on the deflection coordinate (N): the elastic force of
-    :func:`stop_elastic` plus ``c p'`` for a penetration p past the bump stop (pushes s up) or
-    the rebound stop (pulls it down); a stop never pulls."""
-    f_bump, _ = stop_elastic(-bump_travel - deflection, k1, k3, solid, k_solid)
-    f_rebound, _ = stop_elastic(deflection - rebound_travel, k1, k3, solid, k_solid)
-    f_bump = f_bump - c * deflection_rate
-    f_rebound = f_rebound + c * deflection_rate
-    engaged_bump = deflection < -bump_travel
-    engaged_rebound = deflection > rebound_travel
-    bump = engaged_bump * (f_bump > 0.0) * f_bump
-    rebound = engaged_rebound * (f_rebound > 0.0) * f_rebound
+    :func:`stop_elastic` plus a damping ``c S(p/ramp) p'`` for a penetration p past the bump
+    stop (pushes s up) or the rebound stop (pulls it down); a stop never pulls. The damping
+    grows with the penetration over ``ramp`` (m) as the smooth step S(t) = 3t^2 - 2t^3, as a
+    contact's does with its area (Hunt & Crossley 1975), so the force is continuous when a
+    stop engages at speed."""
+    p_bump = -bump_travel - deflection
+    p_rebound = deflection - rebound_travel
+    f_bump, _ = stop_elastic(p_bump, k1, k3, solid, k_solid, onset)
+    f_rebound, _ = stop_elastic(p_rebound, k1, k3, solid, k_solid, onset)
+    t_bump = np.minimum(np.maximum(p_bump / ramp, 0.0), 1.0)
+    t_rebound = np.minimum(np.maximum(p_rebound / ramp, 0.0), 1.0)
+    f_bump = f_bump - c * t_bump * t_bump * (3.0 - 2.0 * t_bump) * deflection_rate
+    f_rebound = f_rebound + c * t_rebound * t_rebound * (3.0 - 2.0 * t_rebound) * deflection_rate
+    bump = (p_bump > 0.0) * (f_bump > 0.0) * f_bump
+    rebound = (p_rebound > 0.0) * (f_rebound > 0.0) * f_rebound
     return bump - rebound
 
 
@@ -75,8 +105,14 @@ class EndStops(FrozenModel):
     stiffness_n_per_m: float = Field(2.0e5, ge=0, description="k1, initial stiffness")
     cubic_stiffness_n_per_m3: float = Field(5.0e9, ge=0, description="k3, progression")
     solid_penetration_m: float = Field(0.02, gt=0, description="elastomer travel to solid")
-    solid_stiffness_n_per_m: float = Field(2.0e7, ge=0, description="contact once solid")
-    damping_n_s_per_m: float = Field(1000.0, ge=0, description="c while engaged")
+    solid_stiffness_n_per_m: float = Field(5.0e9, ge=0, description="contact once solid")
+    solid_onset_m: float = Field(
+        0.001, gt=0, description="penetration over which the solid contact stiffens (m)"
+    )
+    damping_n_s_per_m: float = Field(1000.0, ge=0, description="c once fully engaged")
+    damping_ramp_m: float = Field(
+        0.002, gt=0, description="penetration over which the damping grows to c (m)"
+    )
 
 
 class QuarterCar(FrozenModel):
@@ -126,3 +162,26 @@ class Installation(FrozenModel):
 
     motion_ratio: float = Field(1.0, gt=0, description="absorber stroke per wheel deflection")
     static_stroke_m: float = Field(0.0, description="absorber stroke at static equilibrium (m)")
+
+
+# -- kernel parameters: one vector per car (vehicle and installation), read by the kernel -------
+(V_MS, V_MU, V_KS, V_KT, V_CT, V_G, V_BUMP, V_REBOUND, V_K1, V_K3, V_CSTOP, V_MR, V_X0,
+ V_DELTA0, V_SOLID, V_KSOLID, V_CRAMP, V_ONSET) = range(18)  # fmt: skip
+N_VEHICLE = 18
+
+
+def car_kernel_parameters(vehicle: QuarterCar, installation: Installation) -> np.ndarray:
+    """The kernel's parameter vector (layout ``V_*``) of one car and its installation."""
+    stops = vehicle.end_stops
+    out = np.empty(N_VEHICLE)
+    out[V_MS], out[V_MU] = vehicle.sprung_mass_kg, vehicle.unsprung_mass_kg
+    out[V_KS], out[V_KT] = vehicle.spring_stiffness_n_per_m, vehicle.tire_stiffness_n_per_m
+    out[V_CT], out[V_G] = vehicle.tire_damping_n_s_per_m, vehicle.gravity_m_s2
+    out[V_BUMP], out[V_REBOUND] = stops.bump_travel_m, stops.rebound_travel_m
+    out[V_K1], out[V_K3] = stops.stiffness_n_per_m, stops.cubic_stiffness_n_per_m3
+    out[V_CSTOP] = stops.damping_n_s_per_m
+    out[V_MR], out[V_X0] = installation.motion_ratio, installation.static_stroke_m
+    out[V_DELTA0] = vehicle.static_tire_compression_m
+    out[V_SOLID], out[V_KSOLID] = stops.solid_penetration_m, stops.solid_stiffness_n_per_m
+    out[V_CRAMP], out[V_ONSET] = stops.damping_ramp_m, stops.solid_onset_m
+    return out

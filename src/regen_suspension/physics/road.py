@@ -62,23 +62,32 @@ def classify(gd_n0_m3: float) -> str:
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
 def road_sample(profile, spacing, distance):
-    """Elevation (m) and slope (m/m) at a distance (m) along a sampled profile: the cubic
-    Hermite (Catmull-Rom) curve through the samples, so that the road velocity a tyre sees,
-    ``V dz/ds``, is continuous. Clamped to the profile's ends."""
+    """Elevation (m) and slope (m/m) at a distance (m) along a sampled profile: the quintic
+    Hermite curve through the samples with central-difference first and second derivatives
+    at each sample, so that the road velocity a tyre sees, ``V dz/ds``, and its rate are
+    continuous (C2; a C1 cubic would leave a kink in the road acceleration at every sample,
+    which limits an explicit integrator's accuracy at speed). Clamped to the profile's ends."""
     last = profile.shape[0] - 1
     position = distance / spacing
     j = min(max(int(position), 0), last - 1)
     u = position - j
     p0, p1 = profile[j], profile[j + 1]
-    m0 = 0.5 * (p1 - profile[j - 1]) if j > 0 else p1 - p0
-    m1 = 0.5 * (profile[min(j + 2, last)] - p0) if j + 1 < last else p1 - p0
+    before = profile[j - 1] if j > 0 else 2.0 * p0 - p1
+    after = profile[j + 2] if j + 1 < last else 2.0 * p1 - p0
+    m0, m1 = 0.5 * (p1 - before), 0.5 * (after - p0)
+    a0, a1 = p1 - 2.0 * p0 + before, after - 2.0 * p1 + p0
     u2 = u * u
     u3 = u2 * u
-    z = (2 * u3 - 3 * u2 + 1) * p0 + (u3 - 2 * u2 + u) * m0 + (3 * u2 - 2 * u3) * p1
-    z += (u3 - u2) * m1
-    dz = (6 * u2 - 6 * u) * p0 + (3 * u2 - 4 * u + 1) * m0 + (6 * u - 6 * u2) * p1
-    dz += (3 * u2 - 2 * u) * m1
-    return z, dz / spacing
+    # quintic Hermite basis: value, first and second derivative at each end
+    v = p0 + u * (m0 + u * 0.5 * a0)
+    v += u3 * (10.0 * (p1 - p0) - 6.0 * m0 - 4.0 * m1 - 1.5 * a0 + 0.5 * a1)
+    v += u3 * u * (-15.0 * (p1 - p0) + 8.0 * m0 + 7.0 * m1 + 1.5 * a0 - a1)
+    v += u3 * u2 * (6.0 * (p1 - p0) - 3.0 * m0 - 3.0 * m1 - 0.5 * a0 + 0.5 * a1)
+    d = m0 + u * a0
+    d += u2 * 3.0 * (10.0 * (p1 - p0) - 6.0 * m0 - 4.0 * m1 - 1.5 * a0 + 0.5 * a1)
+    d += u3 * 4.0 * (-15.0 * (p1 - p0) + 8.0 * m0 + 7.0 * m1 + 1.5 * a0 - a1)
+    d += u2 * u2 * 5.0 * (6.0 * (p1 - p0) - 3.0 * m0 - 3.0 * m1 - 0.5 * a0 + 0.5 * a1)
+    return v, d / spacing
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -219,8 +228,9 @@ class BumpRoad(FrozenModel):
 
 
 class StepRoad(FrozenModel):
-    """A step of ``height_m`` (negative: a drop) at ``position_m``, rising over
-    ``rise_length_m`` (a true step has an infinite slope, which no tyre sees)."""
+    """A step of ``height_m`` (negative: a drop) at ``position_m``, rising as a half cosine
+    over ``rise_length_m`` (a true step has an infinite slope, which no tyre sees, and a
+    corner would be integrated with an error that no step size removes)."""
 
     kind: Literal["step"] = "step"
     height_m: float = Field(0.05)
@@ -236,7 +246,8 @@ class StepRoad(FrozenModel):
 
     def profile(self, length_m: float, spacing_m: float = 0.01) -> RoadProfile:
         s = _grid(length_m, spacing_m)
-        ramp = np.clip((s - self.position_m) / self.rise_length_m, 0.0, 1.0)
+        rise = np.clip((s - self.position_m) / self.rise_length_m, 0.0, 1.0)
+        ramp = 0.5 * (1.0 - np.cos(np.pi * rise))  # smooth: no corner for the tyre to hit
         return RoadProfile(spacing_m, self.height_m * ramp, self.model_dump(mode="json"))
 
 

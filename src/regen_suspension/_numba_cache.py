@@ -1,0 +1,44 @@
+"""Where numba caches the compiled kernels: a folder keyed by the sources they compile.
+
+numba's own cache is keyed by the file that defines each compiled function only, but our
+kernels inline formulas from other modules (``@formula``): after an edit of, say, the tyre
+force in ``quarter_car.py`` it would keep running the stale compiled code. Keying the cache
+folder by a hash of every module that holds compiled code makes any such edit a fresh
+compilation. A user's ``NUMBA_CACHE_DIR`` is honoured (the key becomes a sub-folder of it).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import sys
+from pathlib import Path
+
+_PACKAGE = Path(__file__).resolve().parent
+#: the modules whose code numba compiles or inlines
+_COMPILED_SOURCES = ("physics/*.py", "metrics/*.py", "envs/_kernels.py")
+
+
+def source_key() -> str:
+    digest = hashlib.sha256()
+    for pattern in _COMPILED_SOURCES:
+        for path in sorted(_PACKAGE.glob(pattern)):
+            digest.update(path.name.encode())
+            digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def configure() -> Path:
+    """Point numba's cache at the folder of the current sources; returns it."""
+    base = os.environ.get("NUMBA_CACHE_DIR")
+    if base:
+        root = Path(base)
+    else:
+        cache_home = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+        root = Path(cache_home) / "regen-suspension" / "numba"
+    folder = root / source_key()
+    if "numba" in sys.modules:  # numba read its configuration already
+        sys.modules["numba"].config.CACHE_DIR = str(folder)
+    else:
+        os.environ["NUMBA_CACHE_DIR"] = str(folder)
+    return folder

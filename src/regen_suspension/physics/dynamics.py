@@ -1,0 +1,228 @@
+"""The right-hand side of one quarter car, compiled (numba): absorber port dispatch, equations
+of motion (``docs/physics.md`` §5), the power flows of the energy ledger, and the stored
+energy that closes it. The formulas come from the physics modules (marked ``@formula``);
+nothing here is written twice.
+
+Adding an absorber: give its model a ``kernel_parameters()`` (kind code, parameter vector) and
+a formula for its force, then add one branch to :func:`port`.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from .absorber import (
+    A_FOLD,
+    A_HALFP,
+    A_IND,
+    A_JTOT,
+    A_REST,
+    A_TOGGLE,
+    A_XMAX,
+    A_XMIN,
+    RSA_KIND,
+    rsa_port,
+)
+from .damper import HYDRAULIC_KIND, LINEAR_KIND, digressive_damper_force, linear_damper_force
+from .layout import (
+    CURRENT,
+    E_COPPER,
+    E_DAMPER,
+    E_FRICTION,
+    E_HARVESTED,
+    E_ROAD,
+    E_ROAD_ABS,
+    E_STOP,
+    E_THRESHOLD,
+    E_TYRE,
+    VS,
+    VU,
+    X_AS,
+    X_AU,
+    X_CURRENT,
+    X_DAMPING,
+    X_DECAY,
+    X_FT,
+    X_INERTANCE,
+    X_PHARV,
+    X_ROTOR,
+    X_S,
+    X_SD,
+    X_STROKE,
+    ZS,
+    ZU,
+)
+from .mechanism import arm_transmission
+from .quarter_car import (
+    V_BUMP,
+    V_CRAMP,
+    V_CSTOP,
+    V_CT,
+    V_DELTA0,
+    V_G,
+    V_K1,
+    V_K3,
+    V_KS,
+    V_KSOLID,
+    V_KT,
+    V_MR,
+    V_MS,
+    V_MU,
+    V_ONSET,
+    V_REBOUND,
+    V_SOLID,
+    V_X0,
+    stop_elastic,
+    stop_force,
+    tyre_force,
+)
+
+_JIT = {"cache": True, "error_model": "numpy"}
+
+
+@numba.njit(inline="always", **_JIT)
+def port(kind, ap, command, x, xd, current):
+    """The absorber at stroke x (m), stroke rate xd (m/s): (inertance kg, force without the
+    inertial term N, damper loss W, electrical power out of the armature W, copper W,
+    threshold W, friction W, current A, current forcing A/s, current decay 1/s, rotor speed
+    rad/s, largest incremental damping N s/m)."""
+    if kind == LINEAR_KIND:
+        force = linear_damper_force(xd, command)
+        return 0.0, force, -force * xd, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, command
+    if kind == HYDRAULIC_KIND:
+        force = digressive_damper_force(xd, ap[0], ap[1], ap[2], ap[3], ap[4], ap[5])
+        slope = max(max(ap[0], ap[1]), max(ap[3], ap[4]))
+        return 0.0, force, -force * xd, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, slope
+    (inertance, force, electrical, copper, threshold, friction, i, forcing, decay, rotor,
+     damping) = rsa_port(ap, command, x, xd, current)  # fmt: skip
+    return (inertance, force, 0.0, electrical, copper, threshold, friction, i, forcing, decay,
+            rotor, damping)  # fmt: skip
+
+
+@numba.njit(**_JIT)
+def port_batch(kind, ap, command, x, xd, current):
+    """:func:`port` over arrays, compiled as in the kernel: (N, 12) rows in its order. For
+    checking the compiled path against the numpy models."""
+    out = np.empty((x.shape[0], 12))
+    for n in range(x.shape[0]):
+        terms = port(kind, ap, command[n], x[n], xd[n], current[n])
+        for j in range(12):
+            out[n, j] = terms[j]
+    return out
+
+
+@numba.njit(inline="always", **_JIT)
+def clamp_stroke(kind, ap, x):
+    """(stroke held inside the mechanism's open stroke, 1 if it had to be held, else 0)."""
+    if kind != RSA_KIND:
+        return x, 0
+    margin = 1e-6 * (ap[A_XMAX] - ap[A_XMIN])
+    if x <= ap[A_XMIN] + margin or x >= ap[A_XMAX] - margin:
+        return min(max(x, ap[A_XMIN] + margin), ap[A_XMAX] - margin), 1
+    return x, 0
+
+
+@numba.njit(inline="always", **_JIT)
+def car_rhs(y, veh, kind, ap, command, z_road, zd_road, dy, aux):
+    """Time derivative of one car's state; fills ``aux`` (layout ``X_*``); returns a status
+    code (0 ok, 1 the absorber stroke left the mechanism's stroke and was held inside it)."""
+    s = y[ZS] - y[ZU]
+    sd = y[VS] - y[VU]
+    mr = veh[V_MR]
+    x, status = clamp_stroke(kind, ap, veh[V_X0] + mr * s)
+    terms = port(kind, ap, command, x, mr * sd, y[CURRENT])
+    (inertance, f_abs, p_damper, p_electrical, p_copper, p_threshold, p_friction, current,
+     forcing, decay, rotor_speed, damping) = terms  # fmt: skip
+    b = mr * mr * inertance
+    f_wheel = mr * f_abs
+
+    m_s, m_u, g = veh[V_MS], veh[V_MU], veh[V_G]
+    bump, rebound, k1, k3 = veh[V_BUMP], veh[V_REBOUND], veh[V_K1], veh[V_K3]
+    solid, k_solid, onset = veh[V_SOLID], veh[V_KSOLID], veh[V_ONSET]
+    f_spring = m_s * g - veh[V_KS] * s
+    f_stop = stop_force(
+        s, sd, bump, rebound, k1, k3, solid, k_solid, onset, veh[V_CSTOP], veh[V_CRAMP]
+    )
+    compression = veh[V_DELTA0] + z_road - y[ZU]
+    compression_rate = zd_road - y[VU]
+    f_tyre = tyre_force(compression, compression_rate, veh[V_KT], veh[V_CT])
+
+    q_s = -m_s * g + f_spring + f_wheel + f_stop
+    q_u = -m_u * g - f_spring - f_wheel - f_stop + f_tyre
+    inv_det = 1.0 / (m_s * m_u + b * (m_s + m_u))
+    a_s = ((m_u + b) * q_s + b * q_u) * inv_det
+    a_u = (b * q_s + (m_s + b) * q_u) * inv_det
+
+    # d/dt of the stops' elastic energy, to separate their damping loss
+    elastic_rate = 0.0
+    if s < -bump:
+        f_el, _ = stop_elastic(-bump - s, k1, k3, solid, k_solid, onset)
+        elastic_rate = -f_el * sd
+    elif s > rebound:
+        f_el, _ = stop_elastic(s - rebound, k1, k3, solid, k_solid, onset)
+        elastic_rate = f_el * sd
+    tyre_elastic_rate = veh[V_KT] * max(compression, 0.0) * compression_rate
+
+    dy[ZS] = y[VS]
+    dy[ZU] = y[VU]
+    dy[VS] = a_s
+    dy[VU] = a_u
+    dy[CURRENT] = forcing  # the integrator adds the decay -λ i exactly
+    dy[E_ROAD] = f_tyre * zd_road
+    dy[E_ROAD_ABS] = abs(f_tyre * zd_road)
+    dy[E_TYRE] = f_tyre * compression_rate - tyre_elastic_rate
+    dy[E_STOP] = -f_stop * sd - elastic_rate
+    dy[E_DAMPER] = p_damper
+    dy[E_HARVESTED] = p_electrical  # the integrator subtracts the magnetic energy's change
+    dy[E_COPPER] = p_copper
+    dy[E_THRESHOLD] = p_threshold
+    dy[E_FRICTION] = p_friction
+
+    aux[X_AS] = a_s
+    aux[X_AU] = a_u
+    aux[X_S] = s
+    aux[X_SD] = sd
+    aux[X_ROTOR] = rotor_speed
+    aux[X_FT] = f_tyre
+    aux[X_PHARV] = p_electrical - load_magnetic(ap, current, forcing, decay)
+    aux[X_STROKE] = x
+    aux[X_CURRENT] = current
+    aux[X_INERTANCE] = b
+    aux[X_DAMPING] = mr * mr * damping
+    aux[X_DECAY] = decay
+    return status
+
+
+@numba.njit(inline="always", **_JIT)
+def load_magnetic(ap, current, forcing, decay):
+    """Magnetic power L i di/dt (W) for the sensor's harvested power (0 without inductance);
+    at open circuit (the current decays within the step) the release is not a load power: 0."""
+    if decay == 0.0 or np.isinf(decay):
+        return 0.0
+    return ap[A_IND] * current * (forcing - decay * current)
+
+
+@numba.njit(**_JIT)
+def mechanical_energy(y, veh, kind, ap, z_road):
+    """Kinetic + potential energy (J) of one car: masses, absorber rotor train, spring,
+    gravity, tyre, stops and the armature's magnetic energy."""
+    s = y[ZS] - y[ZU]
+    sd = y[VS] - y[VU]
+    m_s, m_u, g = veh[V_MS], veh[V_MU], veh[V_G]
+    energy = 0.5 * m_s * y[VS] ** 2 + 0.5 * m_u * y[VU] ** 2
+    energy += -m_s * g * s + 0.5 * veh[V_KS] * s * s
+    energy += m_s * g * y[ZS] + m_u * g * y[ZU]
+    compression = veh[V_DELTA0] + z_road - y[ZU]
+    energy += 0.5 * veh[V_KT] * max(compression, 0.0) ** 2
+    solid, k_solid, k1, k3 = veh[V_SOLID], veh[V_KSOLID], veh[V_K1], veh[V_K3]
+    onset = veh[V_ONSET]
+    _, bump_energy = stop_elastic(-veh[V_BUMP] - s, k1, k3, solid, k_solid, onset)
+    _, rebound_energy = stop_elastic(s - veh[V_REBOUND], k1, k3, solid, k_solid, onset)
+    energy += bump_energy + rebound_energy
+    if kind == RSA_KIND:
+        x, _ = clamp_stroke(kind, ap, veh[V_X0] + veh[V_MR] * s)
+        _, gx, _ = arm_transmission(x, ap[A_REST], ap[A_TOGGLE], ap[A_FOLD], ap[A_HALFP])
+        omega = gx * veh[V_MR] * sd
+        energy += 0.5 * ap[A_JTOT] * omega * omega + 0.5 * ap[A_IND] * y[CURRENT] ** 2
+    return energy

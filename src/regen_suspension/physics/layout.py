@@ -1,0 +1,50 @@
+"""Array layouts of the batched simulator: the contract between the compiled kernel and its
+readers (the simulator, the environments' compiled bookkeeping, rendering).
+
+Each physics model owns the layout of its own kernel parameters next to its formulas
+(:mod:`.quarter_car`, :mod:`.damper`, :mod:`.absorber`); this module holds only what the
+simulator itself lays out: the per-car state, running statistics, sensors and traces.
+"""
+
+from __future__ import annotations
+
+# -- per-car state: positions and velocities (m, m/s), armature current (A), energies (J) ------
+ZS, ZU, VS, VU, CURRENT = 0, 1, 2, 3, 4
+E_ROAD, E_TYRE, E_STOP, E_DAMPER, E_HARVESTED, E_COPPER, E_THRESHOLD, E_FRICTION = range(5, 13)
+E_ROAD_ABS = 13  # ∫ |road power| dt: the energy throughput that scales the ledger error
+N_STATE = 14
+ENERGY_NAMES = (
+    "road_input", "tire_damping", "end_stop_damping", "damper", "harvested", "copper",
+    "threshold", "friction",
+)  # fmt: skip
+
+# -- per-sample auxiliary outputs of the right-hand side ----------------------------------------
+X_AS, X_AU, X_S, X_SD, X_FT, X_PHARV, X_STROKE, X_CURRENT, X_ROTOR = range(9)
+N_AUX = 9  # the sensor channels; the kernel's own step-size inputs follow
+X_INERTANCE, X_DAMPING, X_DECAY = 9, 10, 11  # b at the wheel (kg), port damping at the wheel
+N_AUX_ALL = 12  # (N s/m), the armature current's decay rate λ (1/s)
+#: channels of ``QuarterCarSimulator.sensors``: the auxiliary outputs at the end of the last
+#: control interval, then the road elevation under the tyre
+SENSOR_NAMES = (
+    "body_accel_m_s2", "wheel_accel_m_s2", "deflection_m", "deflection_rate_m_s",
+    "tire_force_n", "harvested_power_w", "stroke_m", "current_a", "rotor_speed_rad_s", "road_m",
+)  # fmt: skip
+N_SENSOR = N_AUX + 1
+
+# -- per-car running statistics (rectangle rule over the physics samples) ----------------------
+(S_TIME, S_AW2, S_AW4, S_AWMAX, S_AS2, S_S2, S_SMAX, S_DF2, S_LIFTOFF, S_BUMP_HITS,
+ S_REBOUND_HITS, S_IN_BUMP, S_IN_REBOUND, S_SOLID_MAX, S_FINE_STEPS) = range(15)  # fmt: skip
+N_STATS = 15
+
+# -- recorded trace channels ---------------------------------------------------------------------
+TRACE_NAMES = (
+    "time_s", "road_m", "body_m", "wheel_m", "deflection_m", "body_accel_m_s2",
+    "weighted_accel_m_s2", "tire_force_n", "harvested_power_w", "stroke_m",
+)  # fmt: skip
+N_TRACE = len(TRACE_NAMES)
+
+# -- per-car battery state: state of charge, energy stored (J), energy curtailed (J) -------------
+B_SOC, B_STORED, B_CURTAILED = range(3)
+
+# -- per-car status codes (``QuarterCarSimulator.status``): a failed car is frozen ---------------
+FAILURE_NONE, FAILURE_STROKE, FAILURE_NONFINITE = 0, 1, 2
