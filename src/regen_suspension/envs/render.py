@@ -14,10 +14,9 @@ EXAGGERATION = 5.0
 def draw_quarter_car(task, env: int = 0) -> np.ndarray:
     """RGB array (H, W, 3) of env ``env``: road ahead and behind, wheel, spring, body, and
     live figures (harvested power, W_k comfort so far, load)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Circle, Rectangle
 
     sim = task.sim
     here = float(sim.distance0[env] + sim.speed[env] * sim.car_time[env])
@@ -33,12 +32,14 @@ def draw_quarter_car(task, env: int = 0) -> np.ndarray:
     a_w = float(np.sqrt(stats.sum_weighted_accel_sq[env] / t))
     mean_power = float(stats.energies_j["harvested"][env] / t)
 
-    fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=80)
+    fig = Figure(figsize=(6.4, 4.0), dpi=80)
+    canvas = FigureCanvasAgg(fig)  # its own canvas: pyplot and the global backend untouched
+    ax = fig.subplots()
     ax.fill_between(span, road - 1.0, road, color="0.55")
     wheel_y = z_u + 0.3
-    ax.add_patch(plt.Circle((0.0, wheel_y), 0.3, color="0.15"))
+    ax.add_patch(Circle((0.0, wheel_y), 0.3, color="0.15"))
     body_y = z_s + 0.9
-    ax.add_patch(plt.Rectangle((-1.2, body_y), 2.4, 0.45, color="tab:blue"))
+    ax.add_patch(Rectangle((-1.2, body_y), 2.4, 0.45, color="tab:blue"))
     coil = np.linspace(wheel_y, body_y, 15)
     ax.plot(0.25 * (-1) ** np.arange(15) + 0.6, coil, color="k", lw=1.5)
     ax.plot([-0.6, -0.6], [wheel_y, body_y], color="tab:orange", lw=6)  # the RSA
@@ -56,7 +57,5 @@ def draw_quarter_car(task, env: int = 0) -> np.ndarray:
     ax.set_aspect("equal")
     ax.axis("off")
     fig.tight_layout()
-    fig.canvas.draw()
-    image = np.asarray(fig.canvas.buffer_rgba())[:, :, :3].copy()
-    plt.close(fig)
-    return image
+    canvas.draw()
+    return np.asarray(canvas.buffer_rgba())[:, :, :3].copy()

@@ -8,11 +8,10 @@ import io
 from pathlib import Path
 from typing import Any
 
-import matplotlib
-
-matplotlib.use("Agg")  # files only; no display needed
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
 from ..provenance import dumps, provenance, write_atomic
 from .paper import FIGURE_DESCRIPTIONS, PUBLISHED, Reproduction, SinusoidRun, SweepResult
@@ -114,7 +113,14 @@ def _runs(rep: Reproduction) -> dict[str, SinusoidRun]:
     return {"paper": rep.paper_run, "physical": rep.physical_run}
 
 
-def _save(fig: plt.Figure, path: Path, rep: Reproduction) -> None:
+def _figure(**kwargs) -> Figure:
+    """A figure on its own Agg canvas: pyplot and the global backend are never touched."""
+    fig = Figure(**kwargs)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _save(fig: Figure, path: Path, rep: Reproduction) -> None:
     buffer = io.BytesIO()
     fig.savefig(
         buffer,
@@ -122,13 +128,13 @@ def _save(fig: plt.Figure, path: Path, rep: Reproduction) -> None:
         dpi=110,
         metadata={"Software": _provenance_line(), "Comment": dumps(_config(rep))},
     )
-    plt.close(fig)
     write_atomic(path, buffer.getvalue())
 
 
 def fig6_force(rep: Reproduction, path: Path) -> None:
     """Fig. 6: total force against time, velocity and displacement."""
-    fig, axes = plt.subplots(1, 3, figsize=(14, 4.2))
+    fig = _figure(figsize=(14, 4.2))
+    axes = fig.subplots(1, 3)
     for name, run in _runs(rep).items():
         color, label = MODEL_STYLE[name]
         force = run.output.force_n
@@ -157,7 +163,8 @@ def fig6_force(rep: Reproduction, path: Path) -> None:
 def _two_models(rep: Reproduction, path: Path, series, ylabel: str, title: str) -> None:
     """One panel per model, time on x; ``series`` is (AbsorberOutput attribute, colour,
     label); an all-zero series (no friction in the paper model) is left out."""
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.2), sharey=True)
+    fig = _figure(figsize=(12, 4.2))
+    axes = fig.subplots(1, 2, sharey=True)
     for ax, (name, run) in zip(axes, _runs(rep).items(), strict=True):
         for attribute, color, label in series:
             values = getattr(run.output, attribute)
@@ -188,7 +195,7 @@ def fig8_power(rep: Reproduction, path: Path) -> None:
     _two_models(rep, path, series, "power (W)", "Mechanical and regenerative power (paper Fig. 8)")
 
 
-def _surface(ax: plt.Axes, sweep: SweepResult, values: np.ndarray, label: str) -> None:
+def _surface(ax: Axes, sweep: SweepResult, values: np.ndarray, label: str) -> None:
     freq, amp = np.meshgrid(sweep.frequencies_hz, 1e3 * sweep.amplitudes_m)
     mesh = ax.pcolormesh(freq, amp, values, shading="gouraud", cmap="viridis")
     if np.ptp(values) > 1e-6 * np.abs(values).max():  # no contours on a flat surface
@@ -203,7 +210,8 @@ def _sweep_figure(
     rep: Reproduction, path: Path, quantities: list[tuple[str, str]], title: str
 ) -> None:
     sweeps = {"paper": rep.paper_sweep, "physical": rep.physical_sweep}
-    fig, axes = plt.subplots(2, len(quantities), figsize=(5 * len(quantities), 8.4), squeeze=False)
+    fig = _figure(figsize=(5 * len(quantities), 8.4))
+    axes = fig.subplots(2, len(quantities), squeeze=False)
     for row, (name, sweep) in enumerate(sweeps.items()):
         for col, (field, label) in enumerate(quantities):
             ax = axes[row, col]

@@ -131,16 +131,16 @@ def plot_result(result: SimulationResult, path: Path) -> None:
     """Road, body acceleration (raw and W_k), travel, tyre load and harvested power vs time."""
     import io
 
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
     from ..provenance import write_atomic
 
     tr = result.traces
     t = tr["time_s"]
-    fig, axes = plt.subplots(5, 1, figsize=(11, 11), sharex=True)
+    fig = Figure(figsize=(11, 11))
+    FigureCanvasAgg(fig)  # its own canvas: pyplot and the global backend are never touched
+    axes = fig.subplots(5, 1, sharex=True)
     axes[0].plot(t, 1e3 * tr["road_m"], lw=0.7)
     axes[0].set_ylabel("road (mm)")
     axes[1].plot(t, tr["body_accel_m_s2"], lw=0.5, label="body")
@@ -164,5 +164,4 @@ def plot_result(result: SimulationResult, path: Path) -> None:
     fig.tight_layout()
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=100)
-    plt.close(fig)
     write_atomic(Path(path), buffer.getvalue())
