@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import click
@@ -16,15 +15,39 @@ def main() -> None:
     """Regenerative shock absorber and quarter-car models for comfort-vs-energy control."""
 
 
+def _checked_folder(ctx, param, value: Path) -> Path:
+    """Fail on an unusable output folder at parse time, before any computing."""
+    from .provenance import OutputLocationError, check_output_folder
+
+    try:
+        check_output_folder(value)
+    except OutputLocationError as error:
+        raise click.BadParameter(str(error), ctx=ctx, param=param) from None
+    return value
+
+
+def _checked_file(ctx, param, value: Path | None) -> Path | None:
+    from .provenance import OutputLocationError, check_output_file
+
+    if value is not None:
+        try:
+            check_output_file(value)
+        except OutputLocationError as error:
+            raise click.BadParameter(str(error), ctx=ctx, param=param) from None
+    return value
+
+
 def _out_option(default: str, contents: str):
-    """The ``--out DIR`` option of a command that writes result files."""
+    """The ``--out DIR`` option of a command that writes a result set."""
     return click.option(
         "--out",
         "out_dir",
-        type=click.Path(file_okay=False, path_type=Path),
+        type=click.Path(path_type=Path),
         default=Path(default),
         show_default=True,
-        help=f"Folder for {contents}.",
+        callback=_checked_folder,
+        help=f"Folder for {contents}, replaced as a set (other files in it are kept); "
+        "created if missing, its parent must exist.",
     )
 
 
@@ -36,11 +59,12 @@ def paper(out_dir: Path, as_json: bool) -> None:
     paper's model and the physical model, and compare with the published figures."""
     from .experiments.paper import reproduce
     from .experiments.paper_report import json_report, table_markdown, write_outputs
+    from .provenance import dumps
 
     rep = reproduce()
     written = write_outputs(rep, out_dir)
     if as_json:
-        click.echo(json.dumps(json_report(rep), indent=2))
+        click.echo(dumps(json_report(rep)), nl=False)
     else:
         click.echo(table_markdown(rep))
         click.echo(f"wrote {len(written)} files to {out_dir}/")
@@ -60,7 +84,8 @@ def paper(out_dir: Path, as_json: bool) -> None:
     "--load-resistance",
     type=float,
     default=None,
-    help="RSA load resistance (ohm, 'inf' for open circuit). Default: the preset's.",
+    help="RSA load resistance (ohm; 'inf' for open circuit, which JSON output writes as the "
+    "string open_circuit). Default: the preset's.",
 )
 @click.option(
     "--rsa-preset", default="vehicle", show_default=True, help="RSA design: vehicle or prototype."
@@ -75,7 +100,9 @@ def paper(out_dir: Path, as_json: bool) -> None:
     "--plot",
     type=click.Path(dir_okay=False, path_type=Path),
     default=None,
-    help="PNG of road, acceleration, travel, tyre load and harvested power.",
+    callback=_checked_file,
+    help="PNG of road, acceleration, travel, tyre load and harvested power (its folder must "
+    "exist).",
 )
 def simulate(
     absorber,
@@ -94,8 +121,9 @@ def simulate(
     road holding and the energy ledger."""
     from pydantic import ValidationError
 
-    from .experiments.simulate import SimulateSpec, plot_result
+    from .experiments.simulate import SimulateSpec, defined_metrics, plot_result
     from .experiments.simulate import simulate as run
+    from .provenance import dumps
 
     try:
         spec = SimulateSpec(
@@ -109,9 +137,9 @@ def simulate(
     if plot is not None:
         plot_result(result, plot)
     if as_json:
-        click.echo(json.dumps(result.as_json(), indent=2))
+        click.echo(dumps(result.as_json()), nl=False)
         return
-    m = result.metrics
+    metrics, undefined = defined_metrics(result.metrics)
     click.echo(f"{absorber} on class {road_class} at {speed} m/s for {duration} s (seed {seed})")
     for key in (
         "weighted_rms_accel",
@@ -125,7 +153,8 @@ def simulate(
         "mean_harvested_power_w",
         "energy_balance_error",
     ):
-        click.echo(f"  {key:<28} {m[key]:.6g}")
+        value = f"{metrics[key]:.6g}" if key not in undefined else f"undefined: {undefined[key]}"
+        click.echo(f"  {key:<28} {value}")
 
 
 def _validation_message(error) -> str:
@@ -137,14 +166,22 @@ def _validation_message(error) -> str:
 @main.command()
 @_out_option("experiments/validation", "validation.md and results.json")
 def validate(out_dir: Path) -> None:
-    """Validate the quarter-car engine against exact results (takes about a minute)."""
-    from .experiments.validation import CHECKS, run_validation, validation_markdown
-    from .provenance import dumps, provenance, write_atomic
+    """Validate the quarter-car engine against exact results (about 10 s). Exits with status
+    1, naming the failing rows, when any row fails its criterion."""
+    from .experiments.validation import (
+        run_validation,
+        validation_failures,
+        validation_markdown,
+        write_outputs,
+    )
 
     results = run_validation()
-    text = validation_markdown(results)
-    meta = provenance({"checks": {title: tol for title, (_, tol) in CHECKS.items()}})
-    footer = f"\n_regen-suspension {meta['version']}, commit {meta['git_commit']}._\n"
-    write_atomic(out_dir / "validation.md", text + footer)
-    write_atomic(out_dir / "results.json", dumps({"checks": results, "provenance": meta}))
-    click.echo(text)
+    write_outputs(results, out_dir)
+    click.echo(validation_markdown(results))
+    failures = validation_failures(results)
+    if failures:
+        count = sum(len(quantities) for quantities in failures.values())
+        raise click.ClickException(
+            f"validation failed, {count} rows outside their criterion: "
+            + "; ".join(f"{title}: {', '.join(rows)}" for title, rows in failures.items())
+        )

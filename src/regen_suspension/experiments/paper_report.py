@@ -13,7 +13,7 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from ..provenance import dumps, provenance, write_atomic
+from ..provenance import dumps, provenance, replaced_folder, write_atomic
 from .paper import FIGURE_DESCRIPTIONS, PUBLISHED, Reproduction, SinusoidRun, SweepResult
 
 MODEL_STYLE = {"paper": ("tab:red", "paper model"), "physical": ("tab:blue", "physical model")}
@@ -257,18 +257,21 @@ FIGURES = {
 }
 
 
+#: Everything ``write_outputs`` writes; other files in the folder (its README) are kept.
+OUTPUT_FILES = ("table.csv", "table.md", "results.json", *FIGURES)
+
+
 def write_outputs(rep: Reproduction, out_dir: Path) -> list[Path]:
-    """Write the table, results and figures into ``out_dir``; return the paths written."""
+    """Replace the result set in ``out_dir`` as a whole (``provenance.replaced_folder``): the
+    table, results and figures; return the paths written."""
     out_dir = Path(out_dir)
-    written = []
-    for name, text in (
-        ("table.csv", table_csv(rep)),
-        ("table.md", table_markdown(rep)),
-        ("results.json", dumps(full_results(rep))),
-    ):
-        write_atomic(out_dir / name, text)
-        written.append(out_dir / name)
-    for name, draw in FIGURES.items():
-        draw(rep, out_dir / name)
-        written.append(out_dir / name)
-    return written
+    with replaced_folder(out_dir, OUTPUT_FILES) as staging:
+        for name, text in (
+            ("table.csv", table_csv(rep)),
+            ("table.md", table_markdown(rep)),
+            ("results.json", dumps(full_results(rep))),
+        ):
+            write_atomic(staging / name, text)
+        for name, draw in FIGURES.items():
+            draw(rep, staging / name)
+    return [out_dir / name for name in OUTPUT_FILES]

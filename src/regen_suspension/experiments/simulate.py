@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -63,13 +64,49 @@ class SimulationResult:
     traces: dict[str, np.ndarray]
 
     def as_json(self) -> dict[str, Any]:
+        """The ``--json`` document, strict JSON: an open circuit (infinite load resistance)
+        is the string ``"open_circuit"``, and a metric that is undefined for the run is
+        ``null`` with its reason in ``undefined_metrics``."""
+        metrics, undefined = defined_metrics(self.metrics)
+        config = self.spec.model_dump(mode="json")
+        config["load_resistance_ohm"] = json_load_resistance(config["load_resistance_ohm"])
+        absorber = dict(self.absorber)
+        if "load_resistance_ohm" in absorber:
+            absorber["load_resistance_ohm"] = json_load_resistance(absorber["load_resistance_ohm"])
         return {
-            "metrics": self.metrics,
+            "metrics": metrics,
+            "undefined_metrics": undefined,
             "vehicle": self.vehicle,
             "road": self.road,
-            "absorber": self.absorber,
-            "provenance": provenance(self.spec.model_dump(mode="json")),
+            "absorber": absorber,
+            "provenance": provenance(config),
         }
+
+
+#: JSON has no infinity: an infinite load resistance is written as this string.
+OPEN_CIRCUIT = "open_circuit"
+
+#: Why a metric can be undefined (non-finite) for a run that is otherwise valid.
+UNDEFINED_REASONS = {
+    "energy_balance_error": "the road did no work on the car (zero energy throughput), so "
+    "there is nothing to relate the ledger residual to",
+}
+
+
+def json_load_resistance(value: float | None) -> float | str | None:
+    return OPEN_CIRCUIT if value is not None and math.isinf(value) else value
+
+
+def defined_metrics(metrics: dict[str, float]) -> tuple[dict[str, float | None], dict[str, str]]:
+    """The metrics with every non-finite value replaced by ``None``, and the reason for each."""
+    out, undefined = {}, {}
+    for name, value in metrics.items():
+        if math.isfinite(value):
+            out[name] = value
+        else:
+            out[name] = None
+            undefined[name] = UNDEFINED_REASONS.get(name, f"the value is {value}")
+    return out, undefined
 
 
 def simulate(spec: SimulateSpec, record: bool = True) -> SimulationResult:

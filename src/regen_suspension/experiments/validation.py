@@ -1,10 +1,15 @@
 """Validation of the quarter-car engine against independent results (``regen-suspension
 validate``): exact linear response, the π² power law, road spectra and classes, the ISO W_k
-table, and the energy ledger. Each check returns rows of (quantity, simulated, reference)."""
+table, and the energy ledger. Each check returns rows of (quantity, simulated, reference) and
+declares how a row passes (``Check``); ``validate`` fails when any row does not."""
 
 from __future__ import annotations
 
 import itertools
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -17,6 +22,7 @@ from ..physics.presets import REFERENCE_DAMPING_N_S_PER_M, vehicle_scale_rsa
 from ..physics.quarter_car import QuarterCar
 from ..physics.road import ISO_CLASSES, IsoRoad, class_gd_n0, estimate_class
 from ..physics.simulator import QuarterCarSimulator
+from ..provenance import dumps, provenance, replaced_folder, write_atomic
 
 
 def exact_linear_response(
@@ -160,44 +166,163 @@ def ledger_check(duration_s: float = 30.0) -> list[dict[str, Any]]:
     return rows
 
 
+# -- pass criteria ----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Relative:
+    """Passes when ``|simulated / reference - 1| <= tolerance``."""
+
+    tolerance: float
+
+    def passes(self, row: dict[str, Any]) -> bool:
+        return row["reference"] != 0 and abs(row["simulated"] / row["reference"] - 1) <= (
+            self.tolerance
+        )
+
+    def label(self) -> str:
+        return f"±{100 * self.tolerance:g} %"
+
+
+@dataclass(frozen=True)
+class AtMost:
+    """Passes when ``simulated <= limit`` (a relative ledger error, a penetration in m)."""
+
+    limit: float
+
+    def passes(self, row: dict[str, Any]) -> bool:
+        return row["simulated"] <= self.limit
+
+    def label(self) -> str:
+        return f"≤ {self.limit:g}"
+
+
+@dataclass(frozen=True)
+class Predicate:
+    """Passes when ``test(row)`` is true; ``description`` says what it requires."""
+
+    test: Callable[[dict[str, Any]], bool]
+    description: str
+
+    def passes(self, row: dict[str, Any]) -> bool:
+        return bool(self.test(row))
+
+    def label(self) -> str:
+        return self.description
+
+
+Criterion = Relative | AtMost | Predicate
+
+
+@dataclass(frozen=True)
+class Check:
+    """A validation check: ``run()`` returns rows of (quantity, simulated, reference); each
+    row passes by ``criterion``, unless it carries its own under the key ``"criterion"``."""
+
+    run: Callable[[], list[dict[str, Any]]]
+    criterion: Criterion
+
+
 CHECKS = {
     "linear quarter car vs exact stationary response (class C, 20 m/s, 1200 N s/m)":
-        (linear_car_check, 0.03),
-    "mean dissipated power vs pi^2 k_t G_d(n0) n0^2 V (class C)": (power_law_check, 0.03),
-    "road elevation power per octave band (class D, 8 realizations)": (road_spectrum_check, 0.15),
-    "ISO 8608 class estimated from generated roads": (road_class_check, None),
-    "W_k gain of the streaming filter at 1 kHz vs ISO 2631-1 Table 3": (wk_check, 0.02),
-    "energy ledger with the RSA hitting its end stops (30 s)": (ledger_check, None),
+        Check(linear_car_check, Relative(0.03)),
+    "mean dissipated power vs pi^2 k_t G_d(n0) n0^2 V (class C)":
+        Check(power_law_check, Relative(0.03)),
+    "road elevation power per octave band (class D, 8 realizations)":
+        Check(road_spectrum_check, Relative(0.15)),
+    "ISO 8608 class estimated from generated roads":
+        Check(road_class_check, Predicate(lambda row: row["match"], "estimated class matches")),
+    "W_k gain of the streaming filter at 1 kHz vs ISO 2631-1 Table 3":
+        Check(wk_check, Relative(0.02)),
+    "energy ledger with the RSA hitting its end stops (30 s)":
+        Check(ledger_check, AtMost(1e-4)),
 }  # fmt: skip
 
 
-def run_validation() -> dict[str, dict[str, Any]]:
+def run_validation(checks: dict[str, Check] | None = None) -> dict[str, dict[str, Any]]:
+    """Run the checks (default ``CHECKS``) and judge every row: per check its rows, each with
+    its ``deviation`` (when the reference is not 0), ``criterion`` and ``passed``, and
+    ``passed`` for the whole check. A non-finite value fails and is stored as ``None`` with
+    the reason, so that the results are strict JSON."""
     out = {}
-    for title, (check, tolerance) in CHECKS.items():
-        rows = check()
-        for row in rows:
-            if row["reference"]:
-                row["deviation"] = row["simulated"] / row["reference"] - 1
-        out[title] = {"tolerance": tolerance, "rows": rows}
+    for title, check in (CHECKS if checks is None else checks).items():
+        rows = [_judged(row, check.criterion) for row in check.run()]
+        out[title] = {
+            "criterion": check.criterion.label(),
+            "passed": all(row["passed"] for row in rows),
+            "rows": rows,
+        }
     return out
 
 
+def _judged(row: dict[str, Any], default: Criterion) -> dict[str, Any]:
+    row = dict(row)
+    criterion = row.pop("criterion", default)
+    if row["reference"]:
+        row["deviation"] = row["simulated"] / row["reference"] - 1
+    finite = all(math.isfinite(row[key]) for key in ("simulated", "reference"))
+    row["passed"] = finite and criterion.passes(row)
+    row["criterion"] = criterion.label()
+    reasons = []
+    for key in ("simulated", "reference", "deviation"):
+        if key in row and not math.isfinite(row[key]):
+            reasons.append(f"{key} is {row[key]}")
+            row[key] = None
+    if reasons:
+        row["reason"] = "; ".join(reasons)
+    return row
+
+
+def validation_failures(results: dict[str, dict[str, Any]]) -> dict[str, list[str]]:
+    """The quantities of the rows that fail their criterion, by check (failing checks only)."""
+    failures = {
+        title: [row["quantity"] for row in block["rows"] if not row["passed"]]
+        for title, block in results.items()
+    }
+    return {title: rows for title, rows in failures.items() if rows}
+
+
+def _number(value: float | None) -> str:
+    return "non-finite" if value is None else f"{value:.5g}"
+
+
 def validation_markdown(results: dict[str, dict[str, Any]]) -> str:
-    lines = []
+    rows = sum(len(block["rows"]) for block in results.values())
+    failed = sum(len(quantities) for quantities in validation_failures(results).values())
+    if failed:
+        overall = f"**Overall: FAIL**: {failed} of {rows} rows fail their criterion."
+    else:
+        overall = f"**Overall: PASS**: all {rows} rows of {len(results)} checks pass."
+    lines = [overall, ""]
     for title, block in results.items():
-        tol = block["tolerance"]
         lines += [
             f"### {title}",
             "",
-            f"Tolerance: {'±%g %%' % (100 * tol) if tol else 'see text'}",
+            f"Criterion: {block['criterion']}. Result: {'PASS' if block['passed'] else 'FAIL'}.",
             "",
-            "| quantity | simulated | reference | deviation |",
-            "|---|---:|---:|---:|",
+            "| quantity | simulated | reference | deviation | criterion | result |",
+            "|---|---:|---:|---:|---|---|",
         ]
         for row in block["rows"]:
-            dev = f"{100 * row['deviation']:+.2f} %" if "deviation" in row else "-"
+            dev = "-" if row.get("deviation") is None else f"{100 * row['deviation']:+.2f} %"
             lines.append(
-                f"| {row['quantity']} | {row['simulated']:.5g} | {row['reference']:.5g} | {dev} |"
+                f"| {row['quantity']} | {_number(row['simulated'])} | "
+                f"{_number(row['reference'])} | {dev} | {row['criterion']} | "
+                f"{'pass' if row['passed'] else '**FAIL**'} |"
             )
         lines.append("")
     return "\n".join(lines)
+
+
+#: Everything ``write_outputs`` writes; other files in the folder (its README) are kept.
+OUTPUT_FILES = ("validation.md", "results.json")
+
+
+def write_outputs(results: dict[str, dict[str, Any]], out_dir: Path) -> list[Path]:
+    """Replace ``validation.md`` and ``results.json`` in ``out_dir`` as a set, with the
+    package version, commit and the criterion of every check."""
+    meta = provenance({"checks": {title: block["criterion"] for title, block in results.items()}})
+    footer = f"\n_regen-suspension {meta['version']}, commit {meta['git_commit']}._\n"
+    out_dir = Path(out_dir)
+    with replaced_folder(out_dir, OUTPUT_FILES) as staging:
+        write_atomic(staging / "validation.md", validation_markdown(results) + footer)
+        write_atomic(staging / "results.json", dumps({"checks": results, "provenance": meta}))
+    return [out_dir / name for name in OUTPUT_FILES]

@@ -5,7 +5,9 @@ Definitions (sampled at a constant rate, rectangle rule, as the simulator accumu
 * suspension travel: deflection ``s = z_s - z_u`` from static; RMS and maximum |s|;
 * end-stop hits: entries into the bump (``s < -bump``) or rebound (``s > rebound``) range;
 * dynamic tyre load: RMS of ``F_tyre - F_static`` over ``F_static``;
-* lift-off fraction: share of samples with zero tyre force.
+* lift-off fraction: share of samples with zero tyre force;
+* crest factor: peak over RMS of the W_k-weighted acceleration, 0 for a weighted acceleration
+  that is identically zero (no peaks; ISO 2631-1's basic method applies).
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .iso2631 import crest_factor, rms, vibration_dose_value, weighted_acceleration
+from .iso2631 import rms, vibration_dose_value, weighted_acceleration
 
 
 def end_stop_hits(deflection_m: ArrayLike, bump_travel_m: float, rebound_travel_m: float):
@@ -24,6 +26,12 @@ def end_stop_hits(deflection_m: ArrayLike, bump_travel_m: float, rebound_travel_
         entering = inside[..., 1:] & ~inside[..., :-1]
         counts.append(entering.sum(axis=-1) + inside[..., 0])
     return counts[0], counts[1]
+
+
+def _crest_factor(peak: np.ndarray, rms_value: np.ndarray) -> np.ndarray:
+    """peak / RMS, 0 where the RMS is 0 (where 0/0 would give NaN)."""
+    peak, rms_value = np.broadcast_arrays(np.asarray(peak, float), np.asarray(rms_value, float))
+    return np.divide(peak, rms_value, out=np.zeros(peak.shape), where=rms_value > 0)
 
 
 def ride_metrics_from_signals(
@@ -45,7 +53,7 @@ def ride_metrics_from_signals(
         "weighted_rms_accel": rms(weighted),
         "rms_body_accel": rms(accel),
         "vdv": vibration_dose_value(weighted, sample_rate_hz),
-        "crest_factor": crest_factor(weighted),
+        "crest_factor": _crest_factor(np.max(np.abs(weighted), axis=-1), rms(weighted)),
         "rms_suspension_travel": rms(s),
         "max_suspension_travel": np.max(np.abs(s), axis=-1),
         "bump_stop_hits": bump,
@@ -63,7 +71,7 @@ def ride_metrics_from_sums(sums) -> dict[str, np.ndarray]:
         "weighted_rms_accel": a_w,
         "rms_body_accel": np.sqrt(sums.sum_body_accel_sq / t),
         "vdv": sums.sum_weighted_accel_4**0.25,
-        "crest_factor": sums.max_weighted_accel / a_w,
+        "crest_factor": _crest_factor(sums.max_weighted_accel, a_w),
         "rms_suspension_travel": np.sqrt(sums.sum_deflection_sq / t),
         "max_suspension_travel": sums.max_deflection,
         "bump_stop_hits": sums.bump_stop_hits,
