@@ -25,7 +25,10 @@ from regen_suspension.provenance import (
 )
 
 REPO = Path(__file__).resolve().parents[1]
-COMMIT = re.compile(r"[0-9a-f]{40}(-dirty)?")
+PACKAGE = Path(regen_suspension.__file__).resolve()
+IN_CHECKOUT = (REPO / ".git").exists() and PACKAGE.is_relative_to(REPO)
+#: The commit result files must record: a sha in this checkout, "unknown" in a source copy.
+COMMIT = re.compile(r"[0-9a-f]{40}(-dirty)?" if IN_CHECKOUT else "unknown")
 
 
 def strict_loads(text: str):
@@ -39,8 +42,7 @@ def strict_loads(text: str):
 
 # -- provenance -------------------------------------------------------------------------------
 def test_commit_of_this_checkout_is_a_sha():
-    package = Path(regen_suspension.__file__).resolve()
-    if not ((REPO / ".git").exists() and package.is_relative_to(REPO)):
+    if not IN_CHECKOUT:
         pytest.skip("the package is not imported from this git checkout")
     assert COMMIT.fullmatch(git_commit()), git_commit()
     meta = provenance.provenance({"a": 1})
