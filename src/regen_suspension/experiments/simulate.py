@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -63,13 +64,49 @@ class SimulationResult:
     traces: dict[str, np.ndarray]
 
     def as_json(self) -> dict[str, Any]:
+        """The ``--json`` document, strict JSON: an open circuit (infinite load resistance)
+        is the string ``"open_circuit"``, and a metric that is undefined for the run is
+        ``null`` with its reason in ``undefined_metrics``."""
+        metrics, undefined = defined_metrics(self.metrics)
+        config = self.spec.model_dump(mode="json")
+        config["load_resistance_ohm"] = json_load_resistance(config["load_resistance_ohm"])
+        absorber = dict(self.absorber)
+        if "load_resistance_ohm" in absorber:
+            absorber["load_resistance_ohm"] = json_load_resistance(absorber["load_resistance_ohm"])
         return {
-            "metrics": self.metrics,
+            "metrics": metrics,
+            "undefined_metrics": undefined,
             "vehicle": self.vehicle,
             "road": self.road,
-            "absorber": self.absorber,
-            "provenance": provenance(self.spec.model_dump(mode="json")),
+            "absorber": absorber,
+            "provenance": provenance(config),
         }
+
+
+#: JSON has no infinity: an infinite load resistance is written as this string.
+OPEN_CIRCUIT = "open_circuit"
+
+#: Why a metric can be undefined (non-finite) for a run that is otherwise valid.
+UNDEFINED_REASONS = {
+    "energy_balance_error": "the road did no work on the car (zero energy throughput), so "
+    "there is nothing to relate the ledger residual to",
+}
+
+
+def json_load_resistance(value: float | None) -> float | str | None:
+    return OPEN_CIRCUIT if value is not None and math.isinf(value) else value
+
+
+def defined_metrics(metrics: dict[str, float]) -> tuple[dict[str, float | None], dict[str, str]]:
+    """The metrics with every non-finite value replaced by ``None``, and the reason for each."""
+    out, undefined = {}, {}
+    for name, value in metrics.items():
+        if math.isfinite(value):
+            out[name] = value
+        else:
+            out[name] = None
+            undefined[name] = UNDEFINED_REASONS.get(name, f"the value is {value}")
+    return out, undefined
 
 
 def simulate(spec: SimulateSpec, record: bool = True) -> SimulationResult:
@@ -131,16 +168,16 @@ def plot_result(result: SimulationResult, path: Path) -> None:
     """Road, body acceleration (raw and W_k), travel, tyre load and harvested power vs time."""
     import io
 
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
     from ..provenance import write_atomic
 
     tr = result.traces
     t = tr["time_s"]
-    fig, axes = plt.subplots(5, 1, figsize=(11, 11), sharex=True)
+    fig = Figure(figsize=(11, 11))
+    FigureCanvasAgg(fig)  # its own canvas: pyplot and the global backend are never touched
+    axes = fig.subplots(5, 1, sharex=True)
     axes[0].plot(t, 1e3 * tr["road_m"], lw=0.7)
     axes[0].set_ylabel("road (mm)")
     axes[1].plot(t, tr["body_accel_m_s2"], lw=0.5, label="body")
@@ -164,5 +201,4 @@ def plot_result(result: SimulationResult, path: Path) -> None:
     fig.tight_layout()
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=100)
-    plt.close(fig)
     write_atomic(Path(path), buffer.getvalue())
