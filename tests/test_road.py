@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from regen_suspension.experiments.validation import road_spectrum_check
+from regen_suspension.experiments.validation import road_class_check, road_spectrum_check
 from regen_suspension.physics.road import (
     ISO_CLASSES,
     BumpRoad,
@@ -16,7 +16,6 @@ from regen_suspension.physics.road import (
     StepRoad,
     class_gd_n0,
     classify,
-    estimate_class,
 )
 
 
@@ -36,32 +35,72 @@ def test_unknown_class_lists_the_valid_ones():
         IsoRoad(road_class="c")
 
 
-def test_generated_psd_matches_the_target_in_every_octave_band():
-    """Averaged over 8 realizations, the elevation power in each octave band of the ISO range
-    is within 15 % of the integral of the target G_d over that band."""
-    rows = road_spectrum_check(realizations=8, length_m=2000.0)
+@pytest.mark.parametrize("road_class", ISO_CLASSES)
+def test_generated_psd_matches_the_target_in_every_octave_band(road_class):
+    """Welch estimates of 8 independent realizations (8 km each, seeds of their own per
+    class) averaged: the power in each octave band of the ISO range against the integral of
+    the target G_d over the band. The relative scatter of a band power falls as one over the
+    square root of the lines in the band, which double per octave, so the tolerance halves
+    every two octaves: 10 % in the lowest (worst achieved 3.7 %, class D), 0.9 % in the
+    highest (worst 0.25 %)."""
+    rows = road_spectrum_check(road_class)
     assert len(rows) == 8
-    for row in rows:
-        assert row["simulated"] == pytest.approx(row["reference"], rel=0.15), row
+    for octave, row in enumerate(rows):
+        tolerance = 0.10 * 2.0 ** (-octave / 2)
+        assert row["simulated"] == pytest.approx(row["reference"], rel=tolerance), row
+
+
+def test_classes_are_independent_realizations_not_scaled_copies():
+    """Each class draws its own phases. With one seed for all classes the realizations are
+    scaled copies of one another and every class shows the same relative deviation."""
+    spectra = [road_spectrum_check(road_class, realizations=2) for road_class in ("C", "D")]
+    c, d = ([row["simulated"] / row["reference"] for row in rows] for rows in spectra)
+    assert np.max(np.abs(np.subtract(c, d))) > 1e-3
+    deviations = [row["simulated"] / row["reference"] - 1 for row in road_class_check()]
+    assert len(set(np.round(deviations, 6))) == len(ISO_CLASSES)
+
+
+def test_amplitudes_are_fixed_and_only_the_phases_are_random():
+    """docs/physics.md §6: every line has the amplitude sqrt(2 G_d Δn), so the power per line
+    of a whole realization is the same for every seed; the phases differ."""
+    road = IsoRoad(road_class="C")
+    a = road.profile(1000.0, np.random.default_rng(1)).elevation_m[:-1]  # one period
+    b = road.profile(1000.0, np.random.default_rng(2)).elevation_m[:-1]
+    spectrum_a, spectrum_b = np.fft.rfft(a), np.fft.rfft(b)
+    power_a, power_b = np.abs(spectrum_a) ** 2, np.abs(spectrum_b) ** 2
+    lines = power_a > 1e-6 * power_a.max()
+    np.testing.assert_allclose(power_a[lines], power_b[lines], rtol=1e-13)
+    assert power_a[~lines].max() < 1e-20 * power_a.max()  # nothing outside the band
+    phase_gap = np.angle(spectrum_a[lines] / spectrum_b[lines])
+    assert np.std(phase_gap) > 1.5  # uniform on (-π, π]: π/√3 = 1.81
 
 
 @pytest.mark.parametrize("road_class", ISO_CLASSES)
 def test_estimated_class_is_the_requested_one(road_class):
-    profile = IsoRoad(road_class=road_class).profile(3000.0, np.random.default_rng(7))
-    estimated, gd_n0 = estimate_class(profile)
-    assert estimated == road_class
-    assert gd_n0 == pytest.approx(class_gd_n0(road_class), rel=0.25)
+    """One 3 km realization per class, each with its own seed: worst achieved 0.33 %."""
+    row = road_class_check()[ISO_CLASSES.index(road_class)]
+    assert row["match"]
+    assert row["simulated"] == pytest.approx(class_gd_n0(road_class), rel=0.01)
 
 
 def test_variance_matches_the_band_integral_and_seeds_are_reproducible():
+    """The variance of one realization is the band integral ∫ G_d dn = G_d(n0) n0^2
+    (1/n_min - 1/n_max) but for the grid: each line stands for a band 1/L wide, so the lowest
+    starts up to half a spacing from n_min, which moves the variance by at most 1/(2 n_min L)
+    (docs/physics.md §6; achieved -0.906 % against 0.909 % here, for both seeds)."""
     road = IsoRoad(road_class="C")
     a = road.profile(5000.0, np.random.default_rng(3))
     b = road.profile(5000.0, np.random.default_rng(3))
     c = road.profile(5000.0, np.random.default_rng(4))
     assert np.array_equal(a.elevation_m, b.elevation_m)
     assert not np.array_equal(a.elevation_m, c.elevation_m)
-    assert a.elevation_m.var() == pytest.approx(road.band_variance_m2(), rel=0.05)
     assert a.length_m >= 5000.0
+    band_integral = 256e-6 * 0.1**2 * (1 / 0.011 - 1 / 2.83)
+    assert road.band_variance_m2() == pytest.approx(band_integral, rel=1e-12)
+    bound = 1 / (2 * 0.011 * a.length_m)
+    for profile in (a, c):
+        deviation = profile.elevation_m[:-1].var() / band_integral - 1
+        assert abs(deviation) <= 1.01 * bound, (deviation, bound)
 
 
 def test_interpolation_passes_through_the_samples_with_a_continuous_slope():

@@ -83,33 +83,61 @@ def power_law_check(duration_s: float = 100.0) -> list[dict[str, Any]]:
     ]  # fmt: skip
 
 
-def road_spectrum_check(realizations: int = 8, length_m: float = 2000.0) -> list[dict[str, Any]]:
-    """Elevation power per octave band (averaged over realizations) against the integral of
-    the target G_d, class D."""
-    road = IsoRoad(road_class="D")
-    spectra = []
-    for seed in range(realizations):
-        z = road.profile(length_m, np.random.default_rng(seed)).elevation_m[:-1]
-        spectra.append(np.abs(np.fft.rfft(z)) ** 2)
-    points, ds = z.size, road.default_spacing_m
-    n = np.fft.rfftfreq(points, d=ds)
-    power = np.mean(spectra, axis=0) * 2 / points**2  # per bin, one-sided
+def road_spectrum_check(
+    road_class: str = "D",
+    realizations: int = 8,
+    length_m: float = 8000.0,
+    segment_m: float = 2000.0,
+) -> list[dict[str, Any]]:
+    """Elevation power per octave band of the ISO range against the integral of the target
+    G_d over the band.
+
+    The generator gives every line a fixed amplitude ``sqrt(2 G_d Δn)`` and a random phase,
+    so the power per frequency line of one whole realization is exact and seed-independent;
+    what a user sees is an estimate. Here each of ``realizations`` independent realizations
+    (their own seeds, ``(class index, realization)``) gets a Welch estimate (Hann segments of
+    ``segment_m``, half overlap); the estimates are averaged and integrated over each octave
+    (trapezoid on the linearly interpolated PSD). The road has no power below the band's
+    lower edge, so the lowest octave is integrated from zero: it keeps the power that the
+    window's main lobe smears below that sharp edge.
+    """
+    from scipy.signal import welch
+
+    road = IsoRoad(road_class=road_class)
+    class_index = ISO_CLASSES.index(road_class)
+    ds = road.default_spacing_m
+    estimates = []
+    for realization in range(realizations):
+        rng = np.random.default_rng([class_index, realization])
+        z = road.profile(length_m, rng, ds).elevation_m
+        n, g = welch(z, fs=1.0 / ds, nperseg=round(segment_m / ds), detrend="constant")
+        estimates.append(g)
+    psd = np.mean(estimates, axis=0)
+
+    def band_power(lo: float, hi: float) -> float:
+        inside = (n > lo) & (n < hi)
+        grid = np.concatenate(([lo], n[inside], [hi]))
+        return float(np.trapezoid(np.interp(grid, n, psd), grid))
+
     rows = []
-    edges = 0.011 * 2.0 ** np.arange(0, 9)
+    edges = road.n_min_cycles_per_m * 2.0 ** np.arange(0, 9)
     for lo, hi in itertools.pairwise(edges):
-        grid = np.linspace(lo, min(hi, road.n_max_cycles_per_m), 4001)
+        reference = np.linspace(lo, min(hi, road.n_max_cycles_per_m), 4001)
         rows.append({
-            "quantity": f"octave {lo:.3g}-{hi:.3g} cycles/m (m^2)",
-            "simulated": float(np.sum(power[(n >= lo) & (n < hi)])),
-            "reference": float(np.trapezoid(road.psd(grid), grid)),
+            "quantity": f"class {road_class}, octave {lo:.3g}-{hi:.3g} cycles/m (m^2)",
+            "simulated": band_power(0.0 if lo == edges[0] else lo, hi),
+            "reference": float(np.trapezoid(road.psd(reference), reference)),
         })  # fmt: skip
     return rows
 
 
 def road_class_check(length_m: float = 3000.0) -> list[dict[str, Any]]:
+    """The class estimated from one realization of each class, each with its own seed (one
+    seed shared by all classes would make the realizations scaled copies of one another)."""
     rows = []
-    for road_class in ISO_CLASSES:
-        profile = IsoRoad(road_class=road_class).profile(length_m, np.random.default_rng(7))
+    for class_index, road_class in enumerate(ISO_CLASSES):
+        rng = np.random.default_rng([class_index, 0])
+        profile = IsoRoad(road_class=road_class).profile(length_m, rng)
         estimated, gd = estimate_class(profile)
         rows.append(
             {
