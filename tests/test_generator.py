@@ -43,24 +43,52 @@ def test_eq_13_lines_are_tangents_of_the_eq_11_exponential():
     bench = TestBenchGenerator()
     for line, w_bar in zip(bench.voltage_lines[:3], (40, 43, 46), strict=True):
         derivative = 0.461 * 7.248e-9 * np.exp(0.461 * w_bar)
-        assert line.slope_v_s_per_rad == pytest.approx(derivative, rel=0.01)
+        # the printed slopes have 4 significant digits (0.3407: ±1.5e-4); achieved 1.4e-4
+        assert line.slope_v_s_per_rad == pytest.approx(derivative, rel=5e-4)
 
 
-def test_bench_torque_is_v_i_over_omega_and_signed():
+#: The test bench by hand at speeds in every row of Eq. 17 (rad/s: V in V, I in A): the
+#: current of Eq. 10 and the voltage row the speed falls in (docs/physics.md §3.1).
+BENCH_BY_HAND = {
+    20.0: (0.0, 0.0),  # below the current dead zone, 27.31 rad/s
+    35.0: (0.0, 0.001008 * 35 - 0.02753),  # current flows, no voltage below 37.83
+    39.0: (0.3407 * 39 - 12.887, 0.001008 * 39 - 0.02753),
+    43.0: (1.3581 * 43 - 55.453, 0.001008 * 43 - 0.02753),
+    45.0: (5.4146 * 45 - 237.327, 0.001008 * 45 - 0.02753),
+    300.0: (0.000775 * 300 + 12.93, 0.001008 * 300 - 0.02753),
+}
+
+
+def test_bench_voltage_current_and_torque_by_hand():
+    """Torque V I / ω (Eq. 18) signed with the speed, from the hand values of Eqs. 10, 17."""
     bench = TestBenchGenerator()
-    w = np.array([-300.0, -50.0, 0.0, 20.0, 50.0, 300.0])
-    out = bench.evaluate(w)
-    expected = bench.voltage(w) * bench.current(w) / np.maximum(np.abs(w), 1e-300)
-    np.testing.assert_allclose(np.abs(out.torque_nm), expected)
-    assert np.all(out.torque_nm * w >= 0)
-    np.testing.assert_allclose(out.torque_nm * w, out.harvested_power_w)
+    speeds = np.array(list(BENCH_BY_HAND))
+    voltage, current = (np.array(column) for column in zip(*BENCH_BY_HAND.values(), strict=True))
+    for sign in (1.0, -1.0):
+        out = bench.evaluate(sign * speeds)
+        np.testing.assert_allclose(out.terminal_voltage_v, voltage, rtol=1e-14, atol=1e-14)
+        np.testing.assert_allclose(out.current_a, sign * current, rtol=1e-14, atol=1e-14)
+        np.testing.assert_allclose(out.harvested_power_w, voltage * current, rtol=1e-14)
+        np.testing.assert_allclose(
+            out.torque_nm, sign * voltage * current / speeds, rtol=1e-14, atol=1e-16
+        )
+    assert bench.evaluate(0.0).torque_nm == 0.0
 
 
 def test_bench_rating_caps_harvested_power():
+    """At 2000 and 5000 rad/s the uncapped V I (28.8 and 77.3 W) exceeds 20 W: the current
+    is scaled to 20 W / V and the torque is 20 W / ω; at 100 rad/s (0.95 W) nothing changes."""
     bench = TestBenchGenerator(rated_power_w=20.0)
-    out = bench.evaluate(np.array([100.0, 2000.0, 5000.0]))
-    assert out.harvested_power_w[0] < 20.0
-    np.testing.assert_allclose(out.harvested_power_w[1:], 20.0)
+    w = np.array([100.0, 2000.0, 5000.0])
+    voltage = 0.000775 * w + 12.93
+    uncapped = voltage * (0.001008 * w - 0.02753)
+    assert uncapped[0] < 20.0 < uncapped[1] < uncapped[2]
+    out = bench.evaluate(w)
+    np.testing.assert_allclose(out.harvested_power_w, [uncapped[0], 20.0, 20.0], rtol=1e-14)
+    np.testing.assert_allclose(
+        out.current_a, [uncapped[0] / voltage[0], *(20.0 / voltage[1:])], rtol=1e-14
+    )
+    np.testing.assert_allclose(out.torque_nm[1:], 20.0 / w[1:], rtol=1e-14)
 
 
 def test_bench_takes_no_load_command():
@@ -70,17 +98,21 @@ def test_bench_takes_no_load_command():
 
 # -- resistive machine ------------------------------------------------------------------------
 def test_resistive_current_and_power_split(rng):
+    """The circuit: no current until |e| = k ω exceeds V_d, then e = V_d sign(i) + (R_a + R_L) i;
+    torque k i, each power from its definition, and T ω = harvested + copper + threshold."""
     w = rng.uniform(-800, 800, 5000)
     r_load = rng.uniform(0, 20, 5000)
     out = MACHINE.evaluate(w, r_load)
     emf = 0.05 * w
-    expected = np.sign(emf) * np.maximum(np.abs(emf) - 0.7, 0) / (0.25 + r_load)
-    np.testing.assert_allclose(out.current_a, expected, rtol=1e-14, atol=1e-15)
-    np.testing.assert_allclose(out.harvested_power_w, expected**2 * r_load, rtol=1e-10, atol=1e-13)
-    np.testing.assert_allclose(out.copper_loss_w, expected**2 * 0.25, rtol=1e-14)
-    np.testing.assert_allclose(out.threshold_loss_w, 0.7 * np.abs(expected), rtol=1e-14)
-    ledger = out.torque_nm * w - out.harvested_power_w - out.copper_loss_w - out.threshold_loss_w
-    assert np.max(np.abs(ledger)) <= 1e-12 * np.max(np.abs(out.torque_nm * w))
+    current = np.sign(emf) * np.maximum(np.abs(emf) - 0.7, 0) / (0.25 + r_load)
+    np.testing.assert_allclose(out.current_a, current, rtol=1e-14, atol=1e-15)
+    np.testing.assert_allclose(out.torque_nm, 0.05 * current, rtol=1e-14, atol=1e-16)
+    harvested, copper, threshold = current**2 * r_load, current**2 * 0.25, 0.7 * np.abs(current)
+    np.testing.assert_allclose(out.harvested_power_w, harvested, rtol=1e-13, atol=1e-13)
+    np.testing.assert_allclose(out.copper_loss_w, copper, rtol=1e-14)
+    np.testing.assert_allclose(out.threshold_loss_w, threshold, rtol=1e-14)
+    shaft = 0.05 * current * w
+    assert np.max(np.abs(shaft - harvested - copper - threshold)) <= 1e-13 * np.max(shaft)
     assert np.all(out.harvested_power_w >= -1e-15)
 
 
@@ -100,7 +132,8 @@ def test_rotary_damping_is_the_torque_slope():
         slope = (
             MACHINE.evaluate(w + h, r_load).torque_nm - MACHINE.evaluate(w - h, r_load).torque_nm
         ) / (2 * h)
-        assert slope == pytest.approx(MACHINE.rotary_damping_n_m_s(r_load), rel=1e-9)
+        assert slope == pytest.approx(0.05**2 / (0.25 + r_load), rel=1e-10)  # [2.7e-11]
+        assert MACHINE.rotary_damping_n_m_s(r_load) == pytest.approx(0.05**2 / (0.25 + r_load))
     assert MACHINE.short_circuit_damping_n_m_s == pytest.approx(0.05**2 / 0.25)
 
 
@@ -109,15 +142,44 @@ def test_ratings_limit_current_and_load_power():
     w = np.linspace(0, 2000, 2001)
     for r_load in (0.05, 0.25, 2.0, 20.0):
         out = rated.evaluate(w, r_load)
-        assert np.all(np.abs(out.current_a) <= 10.0 + 1e-12)
-        assert np.all(out.harvested_power_w <= 50.0 + 1e-9)
+        assert np.all(np.abs(out.current_a) <= 10.0 + 1e-13)
+        assert np.all(out.harvested_power_w <= 50.0 + 1e-13)
         ledger = (
             out.torque_nm * w - out.harvested_power_w - out.copper_loss_w - out.threshold_loss_w
         )
-        assert np.max(np.abs(ledger)) <= 1e-9
-    # a binding power rating holds the load power at the rating (current rating loose)
+        assert np.max(np.abs(ledger)) <= 1e-13  # [2e-14 W]
+
+
+@pytest.mark.parametrize(
+    ("r_load", "branch"),
+    [(2.0, "low"), (20.0, "low"), (0.02, "high")],
+)
+def test_power_rating_band_solved_by_hand(r_load, branch):
+    """At ω = 1000 rad/s the drive voltage is u = k ω - V_d = 49.3 V. A load power
+    i (u - i R_a) above 50 W is the band between the roots of R_a i² - u i + 50 = 0; the
+    converter takes the root nearest the unlimited current u / (R_a + R_L), so the load power
+    sits at the rating. Roots by the quadratic formula: 1.0194 A and 196.18 A."""
     power_only = MACHINE.model_copy(update={"rated_power_w": 50.0})
-    assert power_only.evaluate(1000.0, 2.0).harvested_power_w == pytest.approx(50.0)
+    u = 0.05 * 1000.0 - 0.7
+    root = np.sqrt(u**2 - 4 * 0.25 * 50.0)
+    low, high = (u - root) / (2 * 0.25), (u + root) / (2 * 0.25)
+    assert low == pytest.approx(1.0194, abs=1e-4) and high == pytest.approx(196.18, abs=1e-2)
+    unlimited = u / (0.25 + r_load)
+    assert unlimited**2 * r_load > 50.0  # the rating binds
+    expected = low if branch == "low" else high
+    assert abs(unlimited - expected) < abs(unlimited - (high if branch == "low" else low))
+    out = power_only.evaluate(1000.0, r_load)
+    assert out.current_a == pytest.approx(expected, rel=1e-12)
+    assert out.harvested_power_w == pytest.approx(50.0, rel=1e-12)
+    assert out.copper_loss_w == pytest.approx(expected**2 * 0.25, rel=1e-12)
+
+
+def test_current_rating_clips_the_circuit_current():
+    """Power unlimited: |i| = min(u / (R_a + R_L), 10 A), with u = 49.3 V at 1000 rad/s."""
+    current_only = MACHINE.model_copy(update={"rated_current_a": 10.0})
+    for r_load, expected in ((2.0, 10.0), (20.0, 49.3 / 20.25), (1e3, 49.3 / 1000.25)):
+        out = current_only.evaluate(-1000.0, r_load)
+        assert out.current_a == pytest.approx(-expected, rel=1e-13)
 
 
 def test_inductance_relaxes_to_the_quasi_static_current():
@@ -126,8 +188,12 @@ def test_inductance_relaxes_to_the_quasi_static_current():
     current = 0.0
     for _ in range(20000):  # 20 ms = 16 time constants; explicit Euler is plenty here
         current += dt * lag.evaluate(w, r_load, current_a=current).current_rate_a_s
-    assert current == pytest.approx(MACHINE.evaluate(w, r_load).current_a, rel=1e-6)
+    assert current == pytest.approx((0.05 * w - 0.7) / (0.25 + r_load), rel=5e-11)  # [1.4e-11]
     out = lag.evaluate(w, r_load, current_a=0.5 * current)
+    # L di/dt = e - V_d - (R_a + R_L) i while conducting
+    rate = (0.05 * w - 0.7 - (0.25 + r_load) * 0.5 * current) / 1e-3
+    assert out.current_rate_a_s == pytest.approx(rate, rel=1e-13)
+    assert out.magnetic_power_w == pytest.approx(1e-3 * 0.5 * current * rate, rel=1e-13)
     ledger = (
         out.torque_nm * w
         - out.harvested_power_w
@@ -135,8 +201,8 @@ def test_inductance_relaxes_to_the_quasi_static_current():
         - out.threshold_loss_w
         - out.magnetic_power_w
     )
-    assert abs(ledger) <= 1e-12
-    assert out.harvested_power_w == pytest.approx((0.5 * current) ** 2 * r_load)
+    assert abs(ledger) <= 1e-13  # [2.8e-14 W]
+    assert out.harvested_power_w == pytest.approx((0.5 * current) ** 2 * r_load, rel=1e-13)
 
 
 def test_inductance_needs_the_current_state_and_a_finite_load():
@@ -181,10 +247,10 @@ def test_calibration_reproduces_the_test_bench_current_law():
     np.testing.assert_allclose(
         np.abs(gen.evaluate(w, cal.load_resistance_ohm).current_a),
         bench.current(w),
-        rtol=1e-12,
+        rtol=1e-14,
     )
     assert gen.threshold_voltage_v / gen.emf_constant_v_s_per_rad == pytest.approx(
-        27.3115, rel=1e-4
+        0.02753 / 0.001008, rel=1e-14
     )
     at_ref = gen.evaluate(cal.reference_speed_rad_s, cal.load_resistance_ohm)
     assert at_ref.torque_nm * cal.reference_speed_rad_s == pytest.approx(
