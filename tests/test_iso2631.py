@@ -27,15 +27,18 @@ def test_analog_wk_matches_the_iso_table():
 
 
 @pytest.mark.parametrize("frequency", sorted(WK_TABLE))
-def test_discrete_wk_gain_within_2_pct_of_the_table(frequency):
+def test_discrete_wk_gain_matches_the_table(frequency):
     """Steady-state gain of the streaming filter at 1 kHz for a sine at each third-octave
-    band centre 0.5-80 Hz, measured on the filtered signal."""
+    band centre 0.5-80 Hz, measured on the filtered signal. Up to 20 Hz the table's three
+    digits are the limit (worst 0.11 %, tolerance 0.35 %); above, the zero-order hold
+    bends the gain down (-0.78 % at 80 Hz, tolerance 2 %)."""
     cycles = max(40, int(20 * frequency))
     t = np.arange(int((cycles + 20 / frequency + 10) * FS / frequency)) / FS
     y = weighted_acceleration(np.sin(2 * np.pi * frequency * t), FS)
     tail = y[-int(cycles * FS / frequency) :]
     gain = np.sqrt(2) * rms(tail)
-    assert gain == pytest.approx(WK_TABLE[frequency] / 1000, rel=0.02)
+    tolerance = 0.0035 if frequency <= 20.0 else 0.02
+    assert gain == pytest.approx(WK_TABLE[frequency] / 1000, rel=tolerance)
 
 
 def test_streaming_in_blocks_equals_one_pass():
@@ -54,10 +57,11 @@ def test_streaming_in_blocks_equals_one_pass():
 def test_vdv_crest_factor_and_comfort_bands():
     t = np.arange(0, 10, 1 / FS)
     a = 2.0 * np.sin(2 * np.pi * 5 * t)
-    assert rms(a) == pytest.approx(np.sqrt(2), rel=1e-6)
-    assert crest_factor(a) == pytest.approx(np.sqrt(2), rel=1e-4)
+    # whole cycles of 200 samples: the sampled sums are exact (round-off achieved)
+    assert rms(a) == pytest.approx(np.sqrt(2), rel=1e-14)
+    assert crest_factor(a) == pytest.approx(np.sqrt(2), rel=1e-14)
     # ∫ (A sin)^4 dt = 3/8 A^4 T
-    assert vibration_dose_value(a, FS) == pytest.approx((3 / 8 * 16 * 10) ** 0.25, rel=1e-4)
+    assert vibration_dose_value(a, FS) == pytest.approx((3 / 8 * 16 * 10) ** 0.25, rel=1e-14)
     assert comfort_band(0.2) == "not uncomfortable"
     assert comfort_band(0.9) == "uncomfortable"
     assert comfort_band(3.0) == "extremely uncomfortable"

@@ -70,10 +70,74 @@ def test_streaming_metrics_equal_offline_metrics_of_the_trace():
         1000.0, stops.bump_travel_m, stops.rebound_travel_m,
     )  # fmt: skip
     for key, value in offline.items():
-        np.testing.assert_allclose(online[key], value, rtol=1e-9, err_msg=key)
+        np.testing.assert_allclose(online[key], value, rtol=1e-13, err_msg=key)  # [1.1e-14]
     assert np.trapezoid(tr["harvested_power_w"][0], dx=1e-3) == pytest.approx(
-        sums.energies_j["harvested"][0], rel=1e-2
+        sums.energies_j["harvested"][0], rel=5e-4
+    )  # trapezoid of the samples against the integrated state [1.7e-4]
+
+
+def iso_wk_cascade():
+    """ISO 2631-1:1997 Annex A W_k written here from the standard's sections and corner
+    frequencies, each in the standard's normalised form, as one analog state space."""
+    from scipy.signal import TransferFunction
+
+    w1, w2, w3, w4, w5, w6 = (2 * np.pi * f for f in (0.4, 100.0, 12.5, 12.5, 2.37, 3.35))
+    q1 = q2 = 1 / np.sqrt(2)
+    q4, q5, q6 = 0.63, 0.91, 0.91
+    step_gain = (w5 / w6) ** 2
+    sections = [
+        ([1, 0, 0], [1, w1 / q1, w1**2]),  # high pass s² / (s² + ω1 s / Q1 + ω1²)
+        ([1], [1 / w2**2, 1 / (q2 * w2), 1]),  # low pass 1 / (1 + s/(Q2 ω2) + s²/ω2²)
+        ([1 / w3, 1], [1 / w4**2, 1 / (q4 * w4), 1]),  # acceleration-velocity transition
+        (  # upward step
+            [step_gain / w5**2, step_gain / (q5 * w5), step_gain],
+            [1 / w6**2, 1 / (q6 * w6), 1],
+        ),
+    ]
+    cascade = None
+    for num, den in sections:
+        section = TransferFunction(num, den).to_ss()
+        cascade = section if cascade is None else section * cascade  # series connection
+    return cascade
+
+
+def test_kernel_wk_is_the_iso_cascade_sampled_with_a_hold():
+    """The a_w the simulator accumulates, on a random road: its trace against the ISO
+    cascade driven by the same body-acceleration samples held over each physics step
+    (scipy.signal.lsim, zero-order hold), and ∫ a_w² dt against the same integral of it."""
+    from scipy.signal import lsim
+
+    sim = QuarterCarSimulator(LinearDamper(coefficient_n_s_per_m=DAMPING))
+    sim.reset(iso_roads("C", 20.0, 10.0, seeds=[5]), 20.0)
+    sums, tr = sim.run(10.0, DAMPING, record=True)
+    t, accel = tr["time_s"][0], tr["body_accel_m_s2"][0]
+    _, reference, _ = lsim(iso_wk_cascade(), accel, t - t[0], interp=False)
+    weighted = tr["weighted_accel_m_s2"][0]
+    assert np.max(np.abs(weighted - reference)) <= 1e-12 * np.max(np.abs(reference))  # [2.8e-13]
+    assert sums.sum_weighted_accel_sq[0] == pytest.approx(
+        np.sum(reference**2) * 1e-3, rel=1e-12
+    )  # [1.9e-13]
+
+
+def test_kernel_wk_gain_on_sine_roads_is_the_iso_table():
+    """Sine roads of 2 m wavelength at 2-32 m/s shake the linear car at 1-16 Hz; after 10 s
+    (transients decayed) the ratio of the kernel's a_w to the body acceleration over two
+    seconds is ISO 2631-1 Table 3 (3 digits). Worst achieved 0.10 % (1 Hz)."""
+    from regen_suspension.metrics.iso2631 import WK_TABLE
+
+    frequencies = np.array([1.0, 2.0, 4.0, 8.0, 16.0])
+    speeds = 2.0 * frequencies
+    road = SineRoad(amplitude_m=1e-3, wavelength_m=2.0).profile(speeds.max() * 13.0)
+    sim = QuarterCarSimulator(LinearDamper(coefficient_n_s_per_m=DAMPING))
+    sim.reset([road] * frequencies.size, speeds)
+    _, tr = sim.run(12.0, DAMPING, record=True)
+    tail = slice(-2000, None)  # two seconds: whole cycles at every frequency
+    gain = np.sqrt(
+        np.mean(tr["weighted_accel_m_s2"][:, tail] ** 2, axis=1)
+        / np.mean(tr["body_accel_m_s2"][:, tail] ** 2, axis=1)
     )
+    table = np.array([WK_TABLE[f] for f in frequencies]) / 1000
+    np.testing.assert_allclose(gain, table, rtol=3e-3)
 
 
 def test_flat_road_keeps_static_equilibrium():
