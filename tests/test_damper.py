@@ -30,7 +30,8 @@ def test_hydraulic_damper_characteristic():
     slope_high = (tsa.force(0.6) - tsa.force(0.3)) / 0.3
     assert abs(slope_high) < abs(slope_low)  # digressive
     equivalent = (tsa.force(-0.5) - tsa.force(0.5)) / 1.0
-    assert 1000 < equivalent < 1500
+    assert equivalent == pytest.approx(278.0 + 834.0, rel=1e-14)  # the docstring's 834 + 278 N
+    assert 1000 < equivalent < 1500  # inside the reference quarter cars' range
 
 
 @pytest.mark.parametrize(

@@ -62,7 +62,7 @@ def test_equivalent_inertia_matches_eq_7_by_hand():
     )
     gear = prototype_gear()
     assert gear.equivalent_inertia_kg_m2 == pytest.approx(by_hand, rel=1e-14)
-    assert gear.equivalent_inertia_kg_m2 == pytest.approx(5.6773e-4, rel=1e-4)
+    assert gear.equivalent_inertia_kg_m2 == pytest.approx(5.6773e-4, abs=5e-9)  # paper's digits
 
 
 def test_efficiency_is_the_product_of_stages():

@@ -37,20 +37,21 @@ def joint_positions(mech: ArmMechanism, x: np.ndarray) -> dict[str, np.ndarray]:
 
 
 @pytest.mark.parametrize("mech", GEOMETRIES)
-def test_closure_holds_to_1e_12_m(mech):
+def test_closure_holds_to_round_off(mech):
     x = interior(mech)
     p = joint_positions(mech, x)
     for rod in (("A", "D"), ("B", "C")):
         length = np.linalg.norm(p[rod[0]] - p[rod[1]], axis=-1)
-        assert np.max(np.abs(length - mech.rod_length_m)) <= 1e-12
+        assert np.max(np.abs(length - mech.rod_length_m)) <= 1e-16  # [2.8e-17 m]
 
 
 def test_paper_prototype_angles_and_transmission():
     mech = ArmMechanism()
     x = np.array([-0.01, 0.0, 0.01])
-    np.testing.assert_allclose(np.degrees(mech.angle(x)), [145.08, 120.00, 91.15], atol=0.006)
+    # the paper's two decimals: within half a unit of the last digit
+    np.testing.assert_allclose(np.degrees(mech.angle(x)), [145.08, 120.00, 91.15], atol=0.005)
     g, _ = mech.transmission(x)
-    np.testing.assert_allclose(g, [-41.93, -46.19, -56.01], atol=0.006)
+    np.testing.assert_allclose(g, [-41.93, -46.19, -56.01], atol=0.005)
     # equal lengths: g = -2 / sqrt(L^2 - y^2) (docs/physics.md §1)
     y = x + 0.025
     np.testing.assert_allclose(g, -2 / np.sqrt(0.05**2 - y**2), rtol=1e-13)
@@ -65,8 +66,8 @@ def test_transmission_matches_finite_differences(mech):
     g, g_slope = mech.transmission(x)
     fd_g = (mech.angle(x + h) - mech.angle(x - h)) / (2 * h)
     fd_slope = (mech.transmission(x + h)[0] - mech.transmission(x - h)[0]) / (2 * h)
-    assert np.max(np.abs(fd_g / g - 1)) <= 1e-6
-    assert np.max(np.abs(fd_slope - g_slope) / np.abs(g_slope).max()) <= 1e-6
+    assert np.max(np.abs(fd_g / g - 1)) <= 3e-8  # [1.0e-8]
+    assert np.max(np.abs(fd_slope - g_slope) / np.abs(g_slope).max()) <= 2.5e-9  # [7.4e-10]
 
 
 @pytest.mark.parametrize("mech", GEOMETRIES)
@@ -80,10 +81,13 @@ def test_no_nan_anywhere_inside_the_stroke(mech):
 
 
 def test_reflected_mass_doubles_near_plus_14_5_mm():
+    """g² ∝ 1/(L² - y²) for equal lengths: it doubles from y = L/2 where L² - y² = 3L²/8,
+    i.e. at x = L (√(5/8) - 1/2) = 14.53 mm, the paper's 14.5 mm."""
     mech = ArmMechanism()
     g0 = mech.transmission(0.0)[0]
-    g1 = mech.transmission(0.0145)[0]
-    assert (g1 / g0) ** 2 == pytest.approx(2.0, rel=0.01)
+    x_double = 0.05 * (np.sqrt(5 / 8) - 0.5)
+    assert (mech.transmission(x_double)[0] / g0) ** 2 == pytest.approx(2.0, rel=1e-14)
+    assert x_double == pytest.approx(0.0145, abs=5e-5)
 
 
 @pytest.mark.parametrize("x", [0.025, -0.025, 0.03, -1.0])
@@ -107,7 +111,7 @@ def test_lower_end_kind():
     )
     assert long_rods.lower_end_is_fold
     x_end = long_rods.stroke_min_m
-    assert np.degrees(long_rods.angle(x_end + 1e-12)) == pytest.approx(180, abs=1e-2)
+    assert np.degrees(long_rods.angle(x_end + 1e-12)) == pytest.approx(180, abs=1.5e-3)
 
 
 def test_paper_force_ratio_is_g_cot_half_angle_for_equal_lengths():
@@ -115,7 +119,7 @@ def test_paper_force_ratio_is_g_cot_half_angle_for_equal_lengths():
     x = interior(mech, n=101, margin=0.01)
     g, _ = mech.transmission(x)
     np.testing.assert_allclose(
-        mech.paper_force_ratio(x), np.abs(g) / np.tan(mech.angle(x) / 2), rtol=1e-12
+        mech.paper_force_ratio(x), np.abs(g) / np.tan(mech.angle(x) / 2), rtol=2e-13
     )
 
 

@@ -1,4 +1,4 @@
-"""Paper reproduction: paper mode within 1 % of every published figure; the CLI and its files."""
+"""Paper reproduction: paper mode within 0.3 % of every published figure; the CLI and its files."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ import shutil
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 from click.testing import CliRunner
 from pydantic import ValidationError
@@ -24,31 +25,42 @@ def rep():
     return reproduce(FAST)
 
 
+#: The reproduction claim of docs/physics.md §4 (worst achieved: +0.20 %, the mechanical force
+#: at the peak, 19.08 N for 19.04 N).
+PAPER_RTOL = 0.003
+
+
 @pytest.mark.parametrize("name", list(PUBLISHED))
-def test_paper_mode_reproduces_each_published_figure_within_1_pct(rep, name):
-    assert rep.paper_figures[name] == pytest.approx(PUBLISHED[name], rel=0.01)
+def test_paper_mode_reproduces_each_published_figure_within_0_3_pct(rep, name):
+    assert rep.paper_figures[name] == pytest.approx(PUBLISHED[name], rel=PAPER_RTOL)
 
 
 def test_paper_mode_shares_at_the_peak(rep):
     mech, elec = (rep.paper_figures[k] for k in ("mech_force_at_peak_n", "elec_force_at_peak_n"))
-    assert 100 * mech / (mech + elec) == pytest.approx(42.74, abs=0.4)
+    assert 100 * mech / (mech + elec) == pytest.approx(42.74, abs=0.15)  # [0.05 points]
 
 
 def test_physical_block(rep):
     block = rep.physical_block
     assert block["gear_ratio"] == pytest.approx(50.143, abs=5e-4)
-    assert block["total_inertia_kg_m2"] == pytest.approx(1.2262e-3, rel=1e-4)
+    # the paper's figures, within half a unit of their last digit
+    assert block["total_inertia_kg_m2"] == pytest.approx(1.2262e-3, abs=5e-8)
     assert block["transmission_mid_stroke_rad_per_m"] == pytest.approx(-46.19, abs=0.005)
-    assert block["reflected_mass_mid_stroke_kg"] == pytest.approx(1.2262e-3 * 46.188**2, rel=1e-3)
-    # peak generator speed: r |g| |x'| is largest at the top of the stroke's velocity profile
-    assert 50.143 * 46.19 * 0.01 * 2 * 3.1416 * 3 < block["max_generator_speed_rad_s"] < 600
-    assert block["energy_balance_error"] <= 1e-6
+    g_mid = 2 / (0.05 * np.sqrt(3) / 2)  # |g(0)| for equal rods of 0.05 m
+    assert block["reflected_mass_mid_stroke_kg"] == pytest.approx(1.2262e-3 * g_mid**2, rel=5e-5)
+    # peak generator speed max |r g(x) x'| over the cycle, on a dense grid by hand
+    t = np.linspace(0, 1 / 3, 200001)
+    x, v = 0.01 * np.sin(6 * np.pi * t), 0.01 * 6 * np.pi * np.cos(6 * np.pi * t)
+    speed = (1 + 64 / 14) * (1 + 64 / 8) * 2 / np.sqrt(0.05**2 - (x + 0.025) ** 2) * np.abs(v)
+    assert block["max_generator_speed_rad_s"] == pytest.approx(speed.max(), rel=5e-9)  # [1.5e-9]
+    assert block["energy_balance_error"] <= 5e-8  # [1.6e-8]
 
 
 def test_physical_model_departs_where_the_paper_is_not_physical(rep):
     """The physical valley is set by the electrical force (~30 N at mid-stroke on both
     strokes), far from the published -17.69 N (docs/physics.md §4)."""
     assert rep.physical_figures["valley_force_n"] < -25.0
+    assert rep.physical_figures["valley_force_n"] == pytest.approx(-46.87, abs=0.005)  # docs
     # with the 20 %-per-stage loss applied consistently the energy efficiency is 0.8^2
     assert rep.physical_block["cycle_efficiency_pct"] == pytest.approx(64.0, rel=1e-6)
 
@@ -59,7 +71,7 @@ def test_sweep_grows_with_amplitude_and_frequency(rep):
         assert (sweep.peak_force_n[:, 1:] > sweep.peak_force_n[:, :-1]).all()
         assert (abs(sweep.mech_share_pct + sweep.elec_share_pct - 100) < 1e-9).all()
     # the paper's own sweep: efficiency falls as the mechanical share rises (Sect. 4.2)
-    assert rep.paper_sweep.efficiency_pct[0, 0] == pytest.approx(101.3, rel=0.01)
+    assert rep.paper_sweep.efficiency_pct[0, 0] == pytest.approx(101.3, rel=PAPER_RTOL)
     assert rep.paper_sweep.efficiency_pct[-1, -1] < rep.paper_sweep.efficiency_pct[0, 0]
 
 
@@ -114,7 +126,7 @@ def test_cli_json_and_files(tmp_path, monkeypatch):
     )
     assert {row["figure"] for row in rows} == set(PUBLISHED)
     for row in rows:
-        assert abs(float(row["paper_deviation_pct"])) < 1.0
+        assert abs(float(row["paper_deviation_pct"])) < 100 * PAPER_RTOL
 
 
 @pytest.mark.parametrize(
