@@ -50,7 +50,8 @@ def test_vehicle_rsa_inertance_and_rating():
     # by hand: plate + prototype gear scaled x2.5 (inertias as s^5) + rotor r², times
     # g(0)² = (2 / (L √3/2))² for equal rods of 0.25 m and MR²: 7.29 kg (docs/physics.md §8)
     ratio = (1 + 64 / 14) * (1 + 64 / 8)
-    j_tot = 2.6e-3 + 5.6772558731e-4 * 2.5**5 + 3.0e-5 * ratio**2
+    j_eq = 5.6772558731e-4  # the prototype's Eq. 7 sum, by hand in test_gears.py
+    j_tot = 2.6e-3 + j_eq * 2.5**5 + 3.0e-5 * ratio**2
     b_hand = j_tot * (2 / (0.25 * np.sqrt(3) / 2)) ** 2 * mr**2
     assert b_mid == pytest.approx(b_hand, rel=1e-10)  # [3.2e-12]
     assert b_mid == pytest.approx(7.3, abs=0.05)
