@@ -1,25 +1,29 @@
 """The environment's validated, frozen configuration, and where named specs are found.
 
-A spec is a mapping (or a YAML file in the repository's top-level ``envs/`` folder, by name)
-validated into :class:`QuarterCarEnvConfig`; unknown keys are errors naming the key.
+A spec is a mapping, a :class:`QuarterCarEnvConfig`, the name of a shipped spec (a YAML file
+of the repository's top-level ``envs/`` folder, installed with the package) or an explicit path
+to a YAML file; it is validated into :class:`QuarterCarEnvConfig` and unknown keys are errors
+naming the key. Every field that could make an observation, a reward or a metric non-finite
+(or the run absurdly large) is bounded, and the error says why.
 """
 
 from __future__ import annotations
 
+import os
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, Literal
 
 from pydantic import Field, field_validator, model_validator
 
-from ..config import FrozenModel
+from ..config import FrozenModel, load_model_file, shipped_folder
+from ..physics import limits
 from ..physics.presets import RsaPresetName, VehicleName
 from ..physics.road import RoadClass
 from ..physics.simulator import SimulationConfig
 
-#: The repository's folder of named specs (present in a source checkout).
-SPEC_FOLDER = Path(__file__).resolve().parents[3] / "envs"
 DEFAULT_SPEC = "quarter_car_rsa_v0"
+SPEC_SUFFIXES = (".yaml", ".yml")
 
 REWARD_TERMS = ("comfort", "energy", "travel", "end_stop", "road_holding")
 SENSOR_CHANNELS = (
@@ -30,6 +34,45 @@ FULL_STATE_CHANNELS = (
     "deflection_m", "tire_deflection_m", "body_velocity_m_s", "wheel_velocity_m_s",
     "generator_current_a", "vehicle_speed_m_s", "previous_action",
 )  # fmt: skip
+
+#: Largest noise standard deviation per observation channel (channel units), about a sensor's
+#: full scale: noisier, the channel carries no information, and unbounded noise overflows the
+#: float32 observation (noise_std 1e39 is inf).
+NOISE_STD_MAX = {
+    "body_accel_m_s2": 100.0,  # 10 g, a body accelerometer's full scale
+    "wheel_accel_m_s2": 1000.0,  # 100 g, a wheel accelerometer's full scale
+    "deflection_m": 0.2,  # more than the travel the end stops allow
+    "tire_deflection_m": 0.2,
+    "body_velocity_m_s": 10.0,
+    "wheel_velocity_m_s": 10.0,
+    "generator_speed_rad_s": 1e4,  # the rotor's range (9 300 rad/s on class H at 70 m/s)
+    "generator_current_a": 1000.0,
+    "vehicle_speed_m_s": limits.MAX_SPEED_M_S,
+    "previous_action": 2.0,  # the width of the action range
+    "road_preview": 1.0,  # m, for every road_preview_* channel
+}
+#: Farthest road preview (m): a road-preview camera or lidar sees 5-30 m ahead; the episode's
+#: road is generated this much longer.
+MAX_PREVIEW_DISTANCE_M = 50.0
+#: Most preview channels (each is one observation entry).
+MAX_PREVIEWS = 64
+#: Largest |weight| of a reward term. The reward's meaning is set by the weights' ratios; the
+#: terms reach 5e5 (comfort: a_w^2 in end-stop impacts on class H at 70 m/s), so |w| <= 1e6
+#: keeps the reward below ~1e12, far inside the float32 in which learners store it
+#: (``weights.comfort: 1e308`` gives an infinite reward).
+MAX_REWARD_WEIGHT = 1e6
+#: Range of the travel normalisation (m): below 1 mm the travel term (travel / scale)^2
+#: divides by less than a stroke sensor resolves (1e-300 overflows it); above 1 m, longer than
+#: any suspension's travel, the term vanishes (set its weight to 0 instead).
+TRAVEL_SCALE_RANGE_M = (1e-3, 1.0)
+#: Largest damping of the action map (N s/m): ten times the critical damping of the shipped
+#: vehicle's wheel hop, 2 sqrt((k_s + k_t) m_u) = 5.0 kN s/m. The RSA preset's short-circuit
+#: damping bounds it further when the environment is built.
+MAX_ACTION_DAMPING_N_S_PER_M = 5e4
+#: Range of the action rate limit (1/s): at 0.01/s a full-range change takes 200 s (the
+#: action is frozen within an episode); above 1e4/s it takes less than 0.2 ms and limits
+#: nothing at any control interval.
+RATE_LIMIT_RANGE_PER_S = (1e-2, 1e4)
 
 
 class ActionConfig(FrozenModel):
@@ -45,6 +88,27 @@ class ActionConfig(FrozenModel):
         None, gt=0, description="largest change of the applied action per second"
     )
 
+    @model_validator(mode="after")
+    def _check(self) -> ActionConfig:
+        low, high = self.min_damping_n_s_per_m, self.max_damping_n_s_per_m
+        for name, value in (("min_damping_n_s_per_m", low), ("max_damping_n_s_per_m", high)):
+            if value is not None:
+                limits.check_range(
+                    value, name, 0.0, MAX_ACTION_DAMPING_N_S_PER_M, "N s/m",
+                    "ten times the critical damping of the wheel hop",
+                )  # fmt: skip
+        if self.rate_limit_per_s is not None:
+            limits.check_range(
+                self.rate_limit_per_s, "rate_limit_per_s", *RATE_LIMIT_RANGE_PER_S, "1/s",
+                "slower freezes the action for 200 s; faster limits nothing: use null",
+            )  # fmt: skip
+        if high is not None and not low < high:
+            raise ValueError(
+                f"max_damping_n_s_per_m={high} must exceed min_damping_n_s_per_m={low} "
+                f"(the action must change the damping)"
+            )
+        return self
+
 
 class ObservationConfig(FrozenModel):
     """What the agent sees (float32). ``sensors``: on-board sensors; ``full_state``: the
@@ -53,21 +117,35 @@ class ObservationConfig(FrozenModel):
     mode: Literal["sensors", "full_state"] = "sensors"
     noise_std: dict[str, float] = Field(default_factory=dict)
     preview_distances_m: tuple[float, ...] = Field(
-        (), description="road elevation ahead of the tyre (m), relative to the road under it"
-    )
+        (), max_length=MAX_PREVIEWS,
+        description="road elevation ahead of the tyre (m), relative to the road under it",
+    )  # fmt: skip
 
     @model_validator(mode="after")
     def _check(self) -> ObservationConfig:
+        for d in self.preview_distances_m:
+            if not 0 < d <= MAX_PREVIEW_DISTANCE_M:
+                raise ValueError(
+                    f"preview_distances_m: {d} m must lie in (0, {MAX_PREVIEW_DISTANCE_M:g}] m "
+                    f"(a road-preview sensor's range; the episode's road is made that longer)"
+                )
         channels = self.channels
+        if len(set(channels)) < len(channels):
+            raise ValueError(
+                f"preview_distances_m {list(self.preview_distances_m)} give the same channel "
+                f"name twice ({', '.join(channels[len(SENSOR_CHANNELS) :])})"
+            )
         for name, std in self.noise_std.items():
             if name not in channels:
                 raise ValueError(
                     f"noise_std: unknown channel {name!r}; valid: {', '.join(channels)}"
                 )
-            if not std >= 0:
-                raise ValueError(f"noise_std[{name!r}] must be >= 0; got {std}")
-        if any(d <= 0 for d in self.preview_distances_m):
-            raise ValueError("preview_distances_m must be > 0")
+            top = NOISE_STD_MAX["road_preview" if name.startswith("road_preview_") else name]
+            if not 0 <= std <= top:
+                raise ValueError(
+                    f"noise_std[{name!r}]={std} must lie in [0, {top:g}] (the channel's "
+                    f"physical range: a noisier channel carries no information)"
+                )
         return self
 
     @property
@@ -91,6 +169,16 @@ class RewardConfig(FrozenModel):
     preference: bool = False
     travel_scale_m: float = Field(0.075, gt=0, description="travel normalisation (m)")
 
+    @field_validator("travel_scale_m")
+    @classmethod
+    def _sane_scale(cls, value: float) -> float:
+        limits.check_range(
+            value, "travel_scale_m", *TRAVEL_SCALE_RANGE_M, "m",
+            "below a stroke sensor's resolution the travel term overflows; above any travel it "
+            "vanishes",
+        )  # fmt: skip
+        return value
+
     @field_validator("weights")
     @classmethod
     def _known_terms(cls, weights: dict[str, float]) -> dict[str, float]:
@@ -99,6 +187,13 @@ class RewardConfig(FrozenModel):
             raise ValueError(
                 f"unknown reward terms {sorted(unknown)}; valid: {', '.join(REWARD_TERMS)}"
             )
+        for term, weight in weights.items():
+            if not abs(weight) <= MAX_REWARD_WEIGHT:
+                raise ValueError(
+                    f"weights[{term!r}]={weight}: |weight| must be <= {MAX_REWARD_WEIGHT:g} "
+                    f"(the weights' ratios set the reward; larger ones push it toward the "
+                    f"float32 overflow of learners' buffers)"
+                )
         return {term: float(weights.get(term, 0.0)) for term in REWARD_TERMS}
 
 
@@ -124,16 +219,41 @@ class QuarterCarEnvConfig(FrozenModel):
     reward: RewardConfig = Field(default_factory=RewardConfig)
     termination: TerminationConfig = Field(default_factory=TerminationConfig)
 
+    @field_validator("speed_range_m_s")
+    @classmethod
+    def _speeds_in_envelope(cls, value: tuple[float, float]) -> tuple[float, float]:
+        lo, hi = value
+        limits.check_speed(lo, "speed_range_m_s[0]")
+        limits.check_speed(hi, "speed_range_m_s[1]")
+        if not lo <= hi:
+            raise ValueError(f"speed_range_m_s must satisfy min <= max; got {lo}, {hi}")
+        return value
+
+    @field_validator("episode_duration_s")
+    @classmethod
+    def _duration_in_envelope(cls, value: float) -> float:
+        if value > limits.MAX_EPISODE_DURATION_S:
+            raise ValueError(
+                f"episode_duration_s={value!r} s exceeds {limits.MAX_EPISODE_DURATION_S:g} s "
+                f"(ten minutes: learning needs many episodes, and longer ones' roads make too "
+                f"large a batch)"
+            )
+        return value
+
+    @field_validator("simulation")
+    @classmethod
+    def _time_steps_in_envelope(cls, value: SimulationConfig) -> SimulationConfig:
+        limits.check_time_steps(value.physics_step_s, value.control_interval_s, "simulation")
+        return value
+
     @model_validator(mode="after")
-    def _check(self) -> QuarterCarEnvConfig:
-        lo, hi = self.speed_range_m_s
-        if not 0 < lo <= hi:
-            raise ValueError(f"speed_range_m_s must satisfy 0 < min <= max; got {lo}, {hi}")
-        steps = self.episode_duration_s / self.simulation.control_interval_s
-        if abs(steps - round(steps)) > 1e-9 * steps:
+    def _whole_steps(self) -> QuarterCarEnvConfig:
+        interval = self.simulation.control_interval_s
+        steps = self.episode_duration_s / interval
+        if steps < 1 - 1e-9 or abs(steps - round(steps)) > 1e-9 * steps:
             raise ValueError(
                 f"episode_duration_s={self.episode_duration_s} is not a whole number of control "
-                f"intervals of {self.simulation.control_interval_s} s"
+                f"intervals of {interval} s"
             )
         return self
 
@@ -142,30 +262,53 @@ class QuarterCarEnvConfig(FrozenModel):
         return round(self.episode_duration_s / self.simulation.control_interval_s)
 
 
+def spec_folder() -> Path:
+    """The folder of the shipped specs (the repository's ``envs/``, or its installed copy)."""
+    return shipped_folder("envs")
+
+
 def available_specs() -> list[str]:
-    return sorted(p.stem for p in SPEC_FOLDER.glob("*.yaml")) if SPEC_FOLDER.is_dir() else []
+    """Names of the shipped specs."""
+    folder = spec_folder()
+    return sorted(p.stem for p in folder.glob("*.yaml")) if folder.is_dir() else []
 
 
-def load_env_config(spec: str | Mapping[str, Any] | QuarterCarEnvConfig | None = None):
-    """A config from a spec name (``envs/<name>.yaml``), a mapping, or a config."""
+def is_spec_path(spec: str | os.PathLike) -> bool:
+    """Whether ``spec`` names a file rather than a shipped spec: a path object, or a string
+    ending in .yaml/.yml or containing a path separator."""
+    if isinstance(spec, os.PathLike):
+        return True
+    separators = {"/", os.sep, os.altsep} - {None}
+    return spec.lower().endswith(SPEC_SUFFIXES) or any(sep in spec for sep in separators)
+
+
+def spec_path(spec: str | os.PathLike) -> Path:
+    """The YAML file of a spec: an explicit path as given, or a shipped spec by name (no other
+    lookup: a bare name is never read from the working directory)."""
+    if is_spec_path(spec):
+        return Path(spec)
+    names = available_specs()
+    if spec not in names:
+        raise ValueError(
+            f"unknown environment spec {spec!r}; available: {', '.join(names) or 'none'} "
+            f"(the shipped specs; or give a path to a .yaml file)"
+        )
+    return spec_folder() / f"{spec}.yaml"
+
+
+def load_env_config(
+    spec: str | os.PathLike | Mapping[str, Any] | QuarterCarEnvConfig | None = None,
+) -> QuarterCarEnvConfig:
+    """A config from a shipped spec name, a path to a YAML spec, a mapping, or a config
+    (``None``: the default spec). File errors name the file and line (``ConfigFileError``)."""
     if spec is None:
         spec = DEFAULT_SPEC
     if isinstance(spec, QuarterCarEnvConfig):
         return spec
     if isinstance(spec, Mapping):
         return QuarterCarEnvConfig.model_validate(dict(spec))
-    if isinstance(spec, str):
-        path = SPEC_FOLDER / f"{spec}.yaml"
-        if not path.is_file():
-            if spec == DEFAULT_SPEC:  # an installed package without the repository's folder
-                return QuarterCarEnvConfig()
-            raise ValueError(
-                f"unknown environment spec {spec!r}; available: {', '.join(available_specs())}"
-            )
-        import yaml
-
-        data = yaml.safe_load(path.read_text()) or {}
-        if not isinstance(data, Mapping):
-            raise ValueError(f"{path}: a spec must be a mapping of settings")
-        return QuarterCarEnvConfig.model_validate(data)
-    raise TypeError(f"spec must be a name, a mapping or a QuarterCarEnvConfig, not {type(spec)}")
+    if isinstance(spec, str | os.PathLike):
+        return load_model_file(QuarterCarEnvConfig, spec_path(spec))
+    raise TypeError(
+        f"spec must be a spec name, a path, a mapping or a QuarterCarEnvConfig, not {type(spec)}"
+    )

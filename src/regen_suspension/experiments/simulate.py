@@ -7,11 +7,12 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import Field, model_validator
+from pydantic import Field, field_validator, model_validator
 
 from ..config import FrozenModel
 from ..metrics.energy import energy_metrics_from_sums
 from ..metrics.ride import ride_metrics_from_sums
+from ..physics import limits
 from ..physics.presets import (
     RSA_PRESETS,
     VEHICLES,
@@ -39,6 +40,27 @@ class SimulateSpec(FrozenModel):
     seed: int = Field(0, ge=0)
     vehicle: VehicleName = "passenger"
     simulation: SimulationConfig = Field(default_factory=SimulationConfig)
+
+    @field_validator("speed_m_s")
+    @classmethod
+    def _speed_in_envelope(cls, value: float) -> float:
+        limits.check_speed(value, "speed_m_s")
+        return value
+
+    @field_validator("duration_s")
+    @classmethod
+    def _duration_in_envelope(cls, value: float) -> float:
+        limits.check_range(
+            value, "duration_s", limits.MIN_SIMULATE_DURATION_S, limits.MAX_SIMULATE_DURATION_S,
+            "s", "shorter runs at walking pace ride a flat road; an hour converges the metrics",
+        )  # fmt: skip
+        return value
+
+    @field_validator("simulation")
+    @classmethod
+    def _time_steps_in_envelope(cls, value: SimulationConfig) -> SimulationConfig:
+        limits.check_time_steps(value.physics_step_s, value.control_interval_s, "simulation")
+        return value
 
     @model_validator(mode="after")
     def _commands_match(self) -> SimulateSpec:

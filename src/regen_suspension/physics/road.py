@@ -27,6 +27,7 @@ from pydantic import AfterValidator, Field, field_validator, model_validator
 
 from ..config import FrozenModel
 from ._array import FloatArray
+from .limits import check_road_samples
 
 REFERENCE_SPATIAL_FREQUENCY = 0.1  # n0 (cycles/m), ISO 8608
 ISO_CLASSES = ("A", "B", "C", "D", "E", "F", "G", "H")
@@ -163,10 +164,17 @@ class IsoRoad(FrozenModel):
             return self.gd_n0_m3 * n0 * math.log(hi / lo)
         return self.gd_n0_m3 * n0**w * (hi ** (1 - w) - lo ** (1 - w)) / (1 - w)
 
+    def sample_count(self, length_m: float, spacing_m: float | None = None) -> int:
+        """Samples of a realization of ``length_m`` (what its memory is reckoned from)."""
+        ds = self.default_spacing_m if spacing_m is None else spacing_m
+        _check_grid(length_m, ds)
+        return _fft_points(length_m, ds) + 1
+
     def profile(
         self, length_m: float, rng: np.random.Generator, spacing_m: float | None = None
     ) -> RoadProfile:
-        """One realization of at least ``length_m`` metres (seeded by ``rng``)."""
+        """One realization of at least ``length_m`` metres (seeded by ``rng``); refused
+        before any allocation when it would need more than ``limits.MAX_ROAD_SAMPLES``."""
         ds = self.default_spacing_m if spacing_m is None else spacing_m
         _check_grid(length_m, ds)
         if ds > 0.5 / self.n_max_cycles_per_m:
@@ -174,17 +182,44 @@ class IsoRoad(FrozenModel):
                 f"spacing_m={ds} cannot represent n_max_cycles_per_m={self.n_max_cycles_per_m} "
                 f"(Nyquist needs spacing <= {0.5 / self.n_max_cycles_per_m:.4g} m)"
             )
-        points = 2 * math.ceil(length_m / ds / 2) + 2  # even, covers length_m
+        points = _fft_points(length_m, ds)
+        check_road_samples(points + 1, length_m, ds)
+        elevation = np.empty(points + 1)  # the result; its first half holds the phases first
+        spectrum = self._spectrum(points, ds, rng, elevation[: points // 2 + 1])
+        np.fft.irfft(spectrum, n=points, out=elevation[:points])
+        del spectrum
+        elevation[points] = elevation[0]  # close the period: length = points ds
+        return RoadProfile(ds, elevation, self.model_dump(mode="json"))
+
+    def _spectrum(
+        self, points: int, ds: float, rng: np.random.Generator, phase: FloatArray
+    ) -> np.ndarray:
+        """The one-sided spectrum ``0.5 N sqrt(2 G_d(n) Δn) exp(i φ)`` of a realization,
+        built in place (one real and one complex array of N/2 + 1, the phases drawn into the
+        caller's buffer ``phase``) with the operations of :meth:`psd` and the plain formula
+        in their order, so every value is the same bit for bit (a test holds hashes)."""
         n = np.fft.rfftfreq(points, d=ds)
-        delta_n = 1.0 / (points * ds)
-        amplitude = np.sqrt(2.0 * self.psd(n) * delta_n)
-        phase = rng.uniform(0.0, 2.0 * np.pi, n.size)
-        spectrum = 0.5 * points * amplitude * np.exp(1j * phase)
+        outside = (n < self.n_min_cycles_per_m) | (n > self.n_max_cycles_per_m)
+        amplitude = n  # G_d(n) of psd(), in place
+        amplitude[outside] = REFERENCE_SPATIAL_FREQUENCY
+        amplitude /= REFERENCE_SPATIAL_FREQUENCY
+        amplitude **= -self.waviness
+        amplitude *= self.gd_n0_m3
+        amplitude[outside] = 0.0
+        del outside
+        amplitude *= 2.0  # sqrt(2 G_d Δn), Δn = 1 / (N ds)
+        amplitude *= 1.0 / (points * ds)
+        np.sqrt(amplitude, out=amplitude)
+        amplitude *= 0.5 * points
+        # uniform(0, 2π) draws 0 + 2π u from the stream that random() fills with u
+        rng.random(out=phase)
+        phase *= 2.0 * np.pi
+        spectrum = 1j * phase
+        np.exp(spectrum, out=spectrum)
+        spectrum *= amplitude
         spectrum[0] = 0.0
         spectrum[-1] = spectrum[-1].real  # Nyquist bin must be real; it is outside the band
-        elevation = np.fft.irfft(spectrum, n=points)
-        elevation = np.append(elevation, elevation[0])  # close the period: length = points ds
-        return RoadProfile(ds, elevation, self.model_dump(mode="json"))
+        return spectrum
 
 
 class SineRoad(FrozenModel):
@@ -305,15 +340,25 @@ def _first_content_line(text: str) -> int:
 
 
 def _check_grid(length_m: float, spacing_m: float) -> None:
-    if not length_m > 0:
-        raise ValueError(f"road length_m must be > 0; got {length_m}")
-    if not spacing_m > 0:
-        raise ValueError(f"road spacing_m must be > 0; got {spacing_m}")
+    if not (math.isfinite(length_m) and length_m > 0):
+        raise ValueError(f"road length_m must be finite and > 0; got {length_m}")
+    if not (math.isfinite(spacing_m) and spacing_m > 0):
+        raise ValueError(f"road spacing_m must be finite and > 0; got {spacing_m}")
+    # the sample count must be computable before it is checked against the memory limit
+    if not math.isfinite(length_m / spacing_m):
+        raise ValueError(f"road length_m={length_m} is not finite in samples of {spacing_m} m")
+
+
+def _fft_points(length_m: float, spacing_m: float) -> int:
+    """The realization's FFT length: even, covering ``length_m`` (it fixes every value)."""
+    return 2 * math.ceil(length_m / spacing_m / 2) + 2
 
 
 def _grid(length_m: float, spacing_m: float) -> FloatArray:
     _check_grid(length_m, spacing_m)
-    return np.arange(math.ceil(length_m / spacing_m) + 1) * spacing_m
+    samples = math.ceil(length_m / spacing_m) + 1
+    check_road_samples(samples, length_m, spacing_m)
+    return np.arange(samples) * spacing_m
 
 
 def estimate_psd(profile: RoadProfile, segment_m: float = 200.0) -> tuple[FloatArray, FloatArray]:
