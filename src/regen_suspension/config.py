@@ -13,6 +13,7 @@ a bool; so a numpy bool is still no number), a list given for a tuple field beco
 
 from __future__ import annotations
 
+import functools
 import re
 import types
 import typing
@@ -107,6 +108,7 @@ class ConfigFileError(ValueError):
     file, and the line where YAML gives one."""
 
 
+@functools.cache
 def _yaml_loader() -> type:
     """A safe YAML loader with the YAML 1.2 core schema's scalars and no duplicate keys.
 
@@ -180,24 +182,18 @@ def _construct_mapping(loader, node) -> dict:
     return mapping
 
 
-_LOADER: type | None = None
-
-
 def read_yaml(path: str | Path) -> tuple[Any, dict[tuple, int]]:
     """The document of a YAML file (YAML 1.2 core scalars, unique keys) and the line (1-based)
     of every value by its key path; errors are :class:`ConfigFileError` naming file and line."""
     import yaml
 
-    global _LOADER
-    if _LOADER is None:
-        _LOADER = _yaml_loader()
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as error:
         reason = getattr(error, "strerror", None) or str(error)
         raise ConfigFileError(f"{path}: cannot read: {reason}") from None
-    loader = _LOADER(text)
+    loader = _yaml_loader()(text)
     try:
         node = loader.get_single_node()
         data = None if node is None else loader.construct_document(node)
@@ -247,7 +243,7 @@ def _located_errors(path: Path, error: ValidationError, lines: dict[tuple, int])
     for item in error.errors(include_url=False):
         loc = tuple(item["loc"])
         # the deepest key path the file has (a missing key or a model check: its parent)
-        line = next(lines[loc[:k]] for k in range(len(loc), -1, -1) if loc[:k] in lines)
+        line = next((lines[loc[:k]] for k in range(len(loc), -1, -1) if loc[:k] in lines), 1)
         field = ".".join(str(part) for part in loc) or "(top level)"
         message = item["msg"].removeprefix("Value error, ")
         messages.append((line, f"{path}:{line}: {field}: {message}"))

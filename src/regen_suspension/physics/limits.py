@@ -1,10 +1,12 @@
 """The operating envelope of the package: every speed, duration, step and memory bound that a
 config or a call is checked against, each with the reason it has that value.
 
-They are upper bounds a vehicle engineer would accept (nothing a passenger car does on a road
-lies outside them); their purpose is that an accepted input never exhausts the machine or
-yields a non-finite number. Checked by ``SimulateSpec`` (``simulate``), ``QuarterCarEnvConfig``
-(the environments) and :meth:`IsoRoad.profile` / the deterministic roads.
+They are bounds a vehicle engineer would accept (nothing a passenger car does on a road lies
+outside them); their purpose is that an accepted input never exhausts the machine or yields a
+non-finite number. ``SimulateSpec`` (``simulate``) and ``QuarterCarEnvConfig`` (the
+environments) check the speeds, durations and steps, :meth:`IsoRoad.profile` and the
+deterministic roads the road memory. MAX_ROAD_BATCH_BYTES is for the simulator, where it
+stores a batch's roads.
 """
 
 from __future__ import annotations
@@ -44,9 +46,9 @@ MAX_EPISODE_DURATION_S = 600.0
 #: 20 Hz), but by 23 % at 250 Hz and 47 % at 200 Hz. So the step must be <= 1/400 s = 2.5 ms.
 MAX_PHYSICS_STEP_S = 1.0 / 400.0
 
-#: Finest physics step (s), 10 us: a hundred steps per period of the stiffest mode of a car
-#: (tyre and end-stop contact, ~1 kHz). Finer steps only cost time (a 600 s episode would be
-#: 6e7 steps per car), and an absurdly small one never ends (1e-300 s).
+#: Finest physics step (s), 10 us: 800 steps per period of the stiffest mode of the shipped car
+#: (the wheel on its solid end stop, ~120 Hz). Finer steps only cost time (a 600 s episode
+#: would be 6e7 steps per car), and an absurdly small one never ends (1e-300 s).
 MIN_PHYSICS_STEP_S = 1e-5
 
 #: Longest control interval (s), the time a command is held: a semi-active suspension is
@@ -56,7 +58,7 @@ MAX_CONTROL_INTERVAL_S = 1.0
 
 #: Peak memory of generating an ISO 8608 realization, per road sample (bytes). Measured as the
 #: peak resident set at 1 M and 10 M samples (numpy 2.4): 161 B when the FFT length has a
-#: large prime factor (numpy's FFT then runs Bluestein's algorithm, ~145 B of it internal),
+#: large prime factor (numpy's FFT then runs Bluestein's algorithm, ~140 B of it internal),
 #: 33 B for a smooth length. The length follows from the road length and cannot change without
 #: changing the realization, so the estimate takes the worst case with a 5 % margin.
 ROAD_GENERATION_BYTES_PER_SAMPLE = 170
@@ -71,7 +73,8 @@ MAX_ROAD_SAMPLES = MAX_ROAD_GENERATION_BYTES // ROAD_GENERATION_BYTES_PER_SAMPLE
 
 #: Largest memory the stored roads of one simulator batch may take (bytes): 8 GiB, a third of
 #: the machine. The simulator keeps every car's road (8 B per sample) for its whole episode, so
-#: a batch costs n_cars x samples x 8 B. Checked where the simulator stores the roads.
+#: a batch costs n_cars x samples x 8 B (not checked yet: the simulator is to, where it
+#: stacks the roads in ``reset``).
 MAX_ROAD_BATCH_BYTES = 8 * 1024**3
 
 
