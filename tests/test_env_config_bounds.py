@@ -76,18 +76,7 @@ ANY_FLOAT = st.floats(allow_nan=True, allow_infinity=True) | st.sampled_from(
 )
 
 
-# SimulationConfig (physics/simulator.py) divides the interval by the step unchecked, so an
-# interval of 1e305 s overflows before QuarterCarEnvConfig sees it: it must take its bounds
-# from physics.limits (MIN_PHYSICS_STEP_S, MAX_CONTROL_INTERVAL_S); then this passes and the
-# strict mark must go.
-OVERFLOWS_IN_SIMULATION_CONFIG = pytest.mark.xfail(
-    raises=OverflowError, strict=True, reason="SimulationConfig lacks the limits"
-)
-FIELDS = [
-    pytest.param(name, marks=OVERFLOWS_IN_SIMULATION_CONFIG) if name == "control_interval"
-    else name
-    for name in BOUNDED
-]  # fmt: skip
+FIELDS = list(BOUNDED)
 
 
 @pytest.mark.parametrize("field", FIELDS)

@@ -216,8 +216,11 @@ def test_bad_configuration_and_commands_are_clear_errors():
     with pytest.raises(RuntimeError, match="reset"):
         sim.step(1000.0)
     road = iso_roads("C", 20.0, 1.0, seeds=[0])
-    with pytest.raises(ValueError, match="speed_m_s must be finite and > 0"):
-        sim.reset(road, 0.0)
+    for bad_speed in (0.0, np.nan, 1e5):
+        with pytest.raises(ValueError, match=r"speed_m_s=.* is outside 0.5..70 m/s"):
+            sim.reset(road, bad_speed)
+    with pytest.raises(ValueError, match="GiB, above the limit"):
+        sim.reset(road * 2_000_000, 20.0)
     sim.reset(road, 20.0)
     for bad in (np.nan, -1.0, np.inf):
         with pytest.raises(ValueError, match="damping"):

@@ -75,6 +75,7 @@ from .layout import (  # noqa: F401  (re-exported: the layout is part of this mo
     ZS,
     ZU,
 )
+from .limits import MAX_ROAD_BATCH_BYTES, check_speed, check_time_steps
 from .quarter_car import Installation, QuarterCar, car_kernel_parameters
 from .road import RoadProfile, road_elevations
 
@@ -83,12 +84,13 @@ from .road import RoadProfile, road_elevations
 class SimulationConfig(FrozenModel):
     """Time stepping: physics sub-steps of ``physics_step_s`` inside each control interval."""
 
-    physics_step_s: float = Field(1e-3, gt=0, le=0.01, description="integrator step (s)")
+    physics_step_s: float = Field(1e-3, gt=0, description="integrator step (s)")
     control_interval_s: float = Field(1e-2, gt=0, description="command hold time (s)")
     integrator: Literal["rk4", "heun", "euler"] = "rk4"
 
     @model_validator(mode="after")
     def _whole_substeps(self) -> SimulationConfig:
+        check_time_steps(self.physics_step_s, self.control_interval_s, "simulation")
         ratio = self.control_interval_s / self.physics_step_s
         if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-9 * ratio:
             raise ValueError(
@@ -140,8 +142,19 @@ class RunSums:
 
 
 def _check_speeds(speeds: np.ndarray) -> None:
-    if not np.all(np.isfinite(speeds)) or np.any(speeds <= 0):
-        raise ValueError(f"speed_m_s must be finite and > 0; got {speeds.tolist()}")
+    for speed in np.unique(speeds):
+        check_speed(float(speed), "speed_m_s")
+
+
+def _check_road_memory(cars: int, samples: int) -> None:
+    """Refuse a batch whose roads would not fit the stated memory limit, before allocating."""
+    if cars * samples * 8 > MAX_ROAD_BATCH_BYTES:
+        raise ValueError(
+            f"{cars} roads of {samples} samples need {cars * samples * 8 / 2**30:.3g} GiB, "
+            f"above the limit of {MAX_ROAD_BATCH_BYTES / 2**30:.3g} GiB "
+            "(regen_suspension.physics.limits.MAX_ROAD_BATCH_BYTES): use fewer cars, a lower "
+            "speed or shorter runs"
+        )
 
 
 def _check_spacing(roads: Sequence[RoadProfile], spacing: float) -> None:
@@ -283,7 +296,9 @@ class QuarterCarSimulator:
         _check_speeds(speeds)
         self.spacing = roads[0].spacing_m
         _check_spacing(roads, self.spacing)
-        self.road = np.empty((n, max(r.elevation_m.size for r in roads)))
+        points = max(r.elevation_m.size for r in roads)
+        _check_road_memory(n, points)
+        self.road = np.empty((n, points))
         self.road_length = np.empty(n)
         for i in range(n):
             self._write_road(i, roads[i if len(roads) > 1 else 0])
@@ -342,6 +357,7 @@ class QuarterCarSimulator:
         _check_spacing(roads, self.spacing)
         points = max(r.elevation_m.size for r in roads)
         if points > self.road.shape[1]:
+            _check_road_memory(self.n_cars, points)
             grown = np.empty((self.n_cars, points))
             grown[:, : self.road.shape[1]] = self.road
             grown[:, self.road.shape[1] :] = self.road[:, -1:]
