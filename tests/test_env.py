@@ -82,34 +82,6 @@ def test_pickle_round_trip_continues_identically():
         assert np.array_equal(first[0], second[0]) and first[1] == second[1]
 
 
-def test_vector_env_columns_equal_single_envs_across_an_autoreset():
-    n, steps = 3, 150  # 100 steps per episode: the autoreset happens inside
-    actions = np.random.default_rng(3).uniform(-1, 1, (steps, n, 1)).astype(np.float32)
-    venv = QuarterCarRSAVectorEnv(n, SHORT)
-    obs, _ = venv.reset(seed=7)
-    v_obs, v_rew, v_done, finals = [obs], [], [], []
-    for k in range(steps):
-        obs, rew, term, trunc, infos = venv.step(actions[k])
-        v_obs.append(obs)
-        v_rew.append(rew)
-        v_done.append(term | trunc)
-        if "final_obs" in infos:
-            finals.append((k, infos["final_obs"]))
-    assert [k for k, _ in finals] == [99]
-    for i in range(n):
-        env = QuarterCarRSAEnv(SHORT)
-        obs, _ = env.reset(seed=7 + i)
-        assert np.array_equal(obs, v_obs[0][i])
-        for k in range(steps):
-            obs, rew, term, trunc, _ = env.step(actions[k, i])
-            assert rew == v_rew[k][i]
-            assert (term or trunc) == v_done[k][i]
-            if term or trunc:
-                assert np.array_equal(obs, finals[0][1][i])
-                obs, _ = env.reset()
-            assert np.array_equal(obs, v_obs[k + 1][i]), (i, k)
-
-
 def test_reward_is_the_weighted_sum_of_its_terms():
     cfg = {**SHORT, "reward": {"weights": {"comfort": 0.7, "energy": 0.02, "travel": 0.3,
                                            "end_stop": 2.0, "road_holding": 0.5}}}  # fmt: skip

@@ -92,8 +92,14 @@ class QuarterCarRSAEnv(gym.Env):
 
     ## Episode End
 
-    Truncation after ``episode_duration_s`` (30 s, 3000 steps). Termination only if opted in:
-    ``termination.on_end_stop_hit``.
+    Truncation after ``episode_duration_s`` (30 s, 3000 steps). Termination if the car fails
+    (the absorber's stroke reaches the end of its mechanism, or the state turns non-finite;
+    the car is then frozen in its last valid state), with the reason in ``info["failure"]``,
+    and, if opted in, at an end-stop hit (``termination.on_end_stop_hit``).
+
+    Every step's info has the reward terms, ``action_clipped``, ``load_resistance_ohm`` and
+    ``episode_time_s`` (simulated time since the reset); the info of the step that ends the
+    episode also carries ``episode_metrics`` (the dict of :meth:`episode_metrics`).
 
     ## Arguments
 
@@ -150,7 +156,12 @@ class QuarterCarRSAEnv(gym.Env):
             "reward_road_holding": float(row[4]),
             "action_clipped": bool(clipped[0]),
             "load_resistance_ohm": float(load[0]),
+            "episode_time_s": float(self.task.sim.car_time[0]),
         }
+        if self._needs_reset:
+            if done_by_failure and self.task.failed()[0]:
+                info["failure"] = self.task.failure_reason(0)
+            info["episode_metrics"] = self.task.episode_metrics(0)
         return self.task.observe()[0], float(reward[0]), done_by_failure, done_by_time, info
 
     def episode_metrics(self) -> dict[str, float]:

@@ -5,6 +5,8 @@ of one; no physics is written here (it is all in :mod:`regen_suspension.physics`
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import fields
+from numbers import Real
 from typing import Any
 
 import numpy as np
@@ -13,7 +15,7 @@ from ..metrics.energy import energy_metrics_from_sums
 from ..metrics.ride import ride_metrics_from_sums
 from ..physics.presets import RSA_PRESETS, VEHICLES
 from ..physics.road import IsoRoad
-from ..physics.simulator import QuarterCarSimulator
+from ..physics.simulator import FAILURE_NONE, QuarterCarSimulator, RunSums
 from ._kernels import N_TERMS, apply_actions, interval_terms, observe_into
 from .spec import REWARD_TERMS, QuarterCarEnvConfig
 
@@ -103,16 +105,14 @@ class QuarterCarTask:
         options: Sequence[Mapping[str, Any] | None],
     ) -> None:
         """Start new episodes in ``envs``; a seed re-seeds that env's three streams (road,
-        episode draws, sensor noise), ``None`` continues them."""
+        episode draws, sensor noise), ``None`` continues them. Every env's options are checked
+        before any env changes, so an invalid option leaves the batch as it was."""
         cfg = self.config
+        checked = [self._check_options(opts) for opts in options]
+        if len(checked) != len(envs) or len(seeds) != len(envs):
+            raise ValueError(f"{len(envs)} envs, {len(seeds)} seeds, {len(checked)} options")
         roads, speeds = [], []
-        for env, seed, opts in zip(envs, seeds, options, strict=True):
-            opts = dict(opts or {})
-            unknown = set(opts) - set(RESET_OPTIONS)
-            if unknown:
-                raise ValueError(
-                    f"unknown reset options {sorted(unknown)}; valid: {', '.join(RESET_OPTIONS)}"
-                )
+        for env, seed, opts in zip(envs, seeds, checked, strict=True):
             if seed is not None or self._streams[env] is None:
                 children = np.random.SeedSequence(seed).spawn(3)
                 self._streams[env] = tuple(np.random.default_rng(c) for c in children)
@@ -123,25 +123,13 @@ class QuarterCarTask:
             speed = opts.get("speed")
             if speed is None:
                 speed = float(draw_rng.uniform(*cfg.speed_range_m_s))
-            elif not (isinstance(speed, int | float) and np.isfinite(speed) and speed > 0):
-                raise ValueError(f"reset option speed must be a positive number (m/s); got {speed}")
-            if "preference" in opts:
-                if not cfg.reward.preference:
-                    raise ValueError("reset option preference needs reward.preference: true")
-                beta = opts["preference"]
-                if not (isinstance(beta, int | float) and 0 <= beta <= 1):
-                    raise ValueError(f"reset option preference must lie in [0, 1]; got {beta}")
-            else:
+            beta = opts.get("preference")
+            if beta is None:
                 beta = float(draw_rng.uniform()) if cfg.reward.preference else 0.0
-            if opts.get("road_seed") is not None:
-                road_rng = np.random.default_rng(opts["road_seed"])
-            try:
-                road = IsoRoad(road_class=road_class)
-            except ValueError as error:
-                raise ValueError(f"reset option road_class: {error}") from None
+            road_rng = opts.get("road_rng", road_rng)
             preview = max(cfg.observation.preview_distances_m, default=0.0)
             length = speed * (cfg.episode_duration_s + 2 * self.dt) + preview + 1.0
-            roads.append(road.profile(length, road_rng))
+            roads.append(IsoRoad(road_class=road_class).profile(length, road_rng))
             speeds.append(speed)
             self.preference[env] = beta
             self.road_class[env] = road_class
@@ -157,33 +145,68 @@ class QuarterCarTask:
         else:
             self.sim.reset_cars(list(envs), roads, speeds)
 
+    def _check_options(self, options: Mapping[str, Any] | None) -> dict[str, Any]:
+        """Validated reset options (the road seed made a generator), or errors naming them."""
+        opts = dict(options or {})
+        unknown = set(opts) - set(RESET_OPTIONS)
+        if unknown:
+            raise ValueError(
+                f"unknown reset options {sorted(unknown)}; valid: {', '.join(RESET_OPTIONS)}"
+            )
+        if opts.get("road_class") is not None:
+            try:
+                IsoRoad(road_class=opts["road_class"])
+            except ValueError as error:
+                raise ValueError(f"reset option road_class: {error}") from None
+        speed = opts.get("speed")
+        if speed is not None:
+            if not (_real(speed) and np.isfinite(speed) and speed > 0):
+                raise ValueError(f"reset option speed must be a positive number (m/s); got {speed}")
+            opts["speed"] = float(speed)
+        if opts.get("preference") is not None:
+            if not self.config.reward.preference:
+                raise ValueError("reset option preference needs reward.preference: true")
+            beta = opts["preference"]
+            if not (_real(beta) and 0 <= beta <= 1):
+                raise ValueError(f"reset option preference must lie in [0, 1]; got {beta}")
+            opts["preference"] = float(beta)
+        if opts.get("road_seed") is not None:
+            try:
+                opts["road_rng"] = np.random.default_rng(opts["road_seed"])
+            except (TypeError, ValueError) as error:
+                raise ValueError(f"reset option road_seed: {error}") from None
+        return opts
+
     # -- observations --------------------------------------------------------------------------
-    def observe(self) -> np.ndarray:
-        """Observations of all envs (float32, channels :attr:`channels`, then β if used)."""
+    def observe(self, envs: Sequence[int] | None = None) -> np.ndarray:
+        """Observations (float32, channels :attr:`channels`, then β if used) of every env, or
+        of ``envs`` only: sensor noise is drawn for the envs observed, once per call."""
         sim, cfg = self.sim, self.config
         observe_into(
             self._full_state, sim.sensors, sim.y, sim.speed, self.prev_action, sim.road,
             sim.spacing, sim.distance0, sim.car_time, self._preview, self.preference,
             cfg.reward.preference, self._obs,
         )  # fmt: skip
-        obs = self._obs.copy()
+        rows = range(self.n_envs) if envs is None else list(envs)
+        obs = self._obs.copy() if envs is None else self._obs[rows]
         if self._has_noise:
-            for env in range(self.n_envs):
+            for row, env in enumerate(rows):
                 noise = self._streams[env][2].normal(0.0, 1.0, self._noise.size) * self._noise
-                obs[env, : self._noise.size] += noise
+                obs[row, : self._noise.size] += noise
         return obs
 
     # -- stepping ------------------------------------------------------------------------------
     def step(self, actions: np.ndarray, copy: bool = True) -> tuple:
         """Apply actions (n_envs values) for one control interval. Returns (reward, terms
         (n_envs, 5) in the order of REWARD_TERMS, terminated, truncated, clipped, load ohm);
-        with ``copy=False`` the float arrays are work buffers overwritten by the next step."""
+        with ``copy=False`` the float arrays are work buffers overwritten by the next step.
+        An env whose car failed in the step (see :meth:`failed`) is terminated."""
         raw = np.asarray(actions, dtype=np.float64).reshape(self.n_envs)
         applied, load, clipped = self._applied, self._load, self._clipped
         if not apply_actions(raw, self.prev_action, self._max_change, *self.damping_range,
                              self._gain, self._r_a, applied, load, clipped):  # fmt: skip
             raise ValueError(f"action must be finite; got {raw.tolist()}")
-        self.sim.step_trusted(load)
+        failing = self.sim.step_trusted(load)
         self.prev_action[:] = applied
         self.steps += 1
         cfg = self.config
@@ -198,13 +221,54 @@ class QuarterCarTask:
             truncated &= ~terminated
         else:
             terminated = self._no_flags.copy()
+        if failing:  # a frozen car cannot go on: its episode ends, the others are untouched
+            terminated |= self.sim.status != FAILURE_NONE
+            truncated &= ~terminated
         if copy:
             return (self._reward.copy(), self._terms.copy(), terminated, truncated,
                     clipped.copy(), load.copy())  # fmt: skip
         return self._reward, self._terms, terminated, truncated, clipped, load
 
+    def failed(self) -> np.ndarray:
+        """Which envs' cars failed (frozen in their last valid state until their reset)."""
+        return self.sim.status != FAILURE_NONE
+
+    def failure_reason(self, env: int) -> str | None:
+        """Why env ``env``'s car failed, at its episode time (None if it runs), without the
+        simulator's "car i: " prefix: where the message appears says which env it is."""
+        reason = self.sim.failure_reason(env)
+        return None if reason is None else reason.removeprefix(f"car {env}: ")
+
+    @property
+    def episode_time_s(self) -> np.ndarray:
+        """Simulated time of each env's episode (s); a failed car's clock stopped with it."""
+        return self.sim.car_time
+
     def episode_metrics(self, env: int) -> dict[str, float]:
-        """The benchmark metrics of env ``env``'s episode so far (offline definitions)."""
-        sums = self.sim.sums()
-        metrics = {**ride_metrics_from_sums(sums), **energy_metrics_from_sums(sums)}
-        return {key: float(np.asarray(value)[env]) for key, value in metrics.items()}
+        """The benchmark metrics of env ``env``'s episode so far (offline definitions); the
+        means are NaN before its first step."""
+        return {key: float(value[0]) for key, value in self.episode_metrics_of([env]).items()}
+
+    def episode_metrics_of(self, envs: Sequence[int] | np.ndarray) -> dict[str, np.ndarray]:
+        """The same for several envs: each metric an array over ``envs`` (indices or mask)."""
+        sums = _rows(self.sim.sums(), envs)
+        with np.errstate(divide="ignore", invalid="ignore"):  # 0/0 before the first step
+            metrics = {**ride_metrics_from_sums(sums), **energy_metrics_from_sums(sums)}
+        return {key: np.asarray(value, dtype=np.float64) for key, value in metrics.items()}
+
+
+def _real(value: Any) -> bool:
+    """A real number (numpy scalars included), not a bool."""
+    return isinstance(value, Real) and not isinstance(value, bool | np.bool_)
+
+
+def _rows(sums: RunSums, envs) -> RunSums:
+    """The running sums of some cars only (every field is per car, or a dict of per-car)."""
+    picked = {}
+    for field in fields(sums):
+        value = getattr(sums, field.name)
+        if isinstance(value, dict):
+            picked[field.name] = {key: array[envs] for key, array in value.items()}
+        else:
+            picked[field.name] = value[envs]
+    return RunSums(**picked)
