@@ -15,6 +15,7 @@ from regen_suspension.envs import ENV_ID
 from regen_suspension.envs.env import QuarterCarRSAEnv
 from regen_suspension.envs.spec import QuarterCarEnvConfig, load_env_config
 from regen_suspension.envs.vector_env import QuarterCarRSAVectorEnv
+from regen_suspension.physics import presets
 
 SHORT = {"episode_duration_s": 1.0}
 
@@ -82,16 +83,125 @@ def test_pickle_round_trip_continues_identically():
         assert np.array_equal(first[0], second[0]) and first[1] == second[1]
 
 
-def test_reward_is_the_weighted_sum_of_its_terms():
-    cfg = {**SHORT, "reward": {"weights": {"comfort": 0.7, "energy": 0.02, "travel": 0.3,
-                                           "end_stop": 2.0, "road_holding": 0.5}}}  # fmt: skip
-    env = QuarterCarRSAEnv(cfg)
-    env.reset(seed=0)
-    weights = env.config.reward.weights
-    for k in range(100):
-        _, reward, *_, info = env.step(np.array([np.sin(k / 7)], np.float32))
-        total = sum(weights[t] * info[f"reward_{t}"] for t in weights)
-        assert reward == pytest.approx(total, rel=1e-12, abs=1e-12)
+def wk_reference_zoh(sample_rate_hz: float):
+    """ISO 2631-1 W_k (Annex A) written here from the standard, not from metrics.iso2631:
+    four second-order sections in series (controllable canonical form), discretised exactly
+    for a sample-and-hold input with one matrix exponential. Returns (A, B, C, D) discrete,
+    and the analog gain function."""
+    from scipy.linalg import expm
+
+    w1, w2, w3, w4, w5, w6 = (2 * np.pi * f for f in (0.4, 100.0, 12.5, 12.5, 2.37, 3.35))
+    q1 = q2 = 1 / np.sqrt(2)
+    q4, q5, q6 = 0.63, 0.91, 0.91
+    sections = [  # (b2 s^2 + b1 s + b0) / (s^2 + a1 s + a0)
+        ((1.0, 0.0, 0.0), (w1 / q1, w1**2)),  # high pass
+        ((0.0, 0.0, w2**2), (w2 / q2, w2**2)),  # low pass
+        ((0.0, w4**2 / w3, w4**2), (w4 / q4, w4**2)),  # acceleration-velocity transition
+        ((1.0, w5 / q5, w5**2), (w6 / q6, w6**2)),  # upward step
+    ]
+    n = 2 * len(sections)
+    a, b = np.zeros((n, n)), np.zeros(n)
+    c, d = np.zeros(n), 1.0  # output of the sections so far: c x + d u
+    for k, ((b2, b1, b0), (a1, a0)) in enumerate(sections):
+        i = 2 * k
+        a[i : i + 2, i : i + 2] = [[0.0, 1.0], [-a0, -a1]]
+        a[i + 1] += c  # this section's input is the previous output
+        b[i + 1] += d
+        own = np.zeros(n)
+        own[i : i + 2] = [b0 - a0 * b2, b1 - a1 * b2]
+        c, d = own + b2 * c, b2 * d
+    m = np.zeros((n + 1, n + 1))
+    m[:n, :n], m[:n, n] = a, b
+    e = expm(m / sample_rate_hz)
+
+    def gain(f):
+        s = 2j * np.pi * f
+        return abs(c @ np.linalg.solve(s * np.eye(n) - a, b) + d)
+
+    return (e[:n, :n], e[:n, n:], c[None, :], np.array([[d]])), gain
+
+
+def recorded_episode(config, seed, actions, options=None):
+    """Run the env recording every physics sample and the harvested energy at each step's
+    end (the simulator's own ledger); the recording does not change the run."""
+    from regen_suspension.physics.simulator import E_HARVESTED, TRACE_NAMES
+
+    env = QuarterCarRSAEnv(config)
+    sim = env.task.sim
+    samples, harvested = [], []
+    step = sim.step_trusted
+
+    def recording(command, trace=None):
+        block = np.empty((1, env.config.simulation.substeps, len(TRACE_NAMES)))
+        code = step(command, block)
+        samples.append(block[0].copy())
+        harvested.append(sim.y[0, E_HARVESTED])
+        return code
+
+    sim.step_trusted = recording
+    env.reset(seed=seed, options=options)
+    results = [env.step(a) for a in actions]
+    trace = np.array(samples)
+    channels = {name: trace[:, :, j] for j, name in enumerate(TRACE_NAMES)}
+    return env, results, channels, np.array(harvested)
+
+
+def test_rewards_against_terms_recomputed_from_the_physics_trace():
+    """Each reward term is recomputed from the recorded physics (an independent W_k for
+    comfort, the simulator's harvested energy, the sampled travel and tyre force, counted
+    stop entries) and the reward from those with the weights of this test: a weight applied
+    to the wrong term, or the preference applied wrongly, fails."""
+    from scipy.signal import dlsim
+
+    weights = {"comfort": 0.05, "energy": 0.005, "travel": 3.0, "end_stop": 1.5,
+               "road_holding": 1.7}  # fmt: skip
+    steps = 100
+    rng = np.random.default_rng(0)
+    actions = [rng.uniform(-1, 1) if k % 20 < 10 else (-1.0) ** k for k in range(steps)]
+    actions = np.array(actions, np.float32).reshape(-1, 1)
+    (wk_a, wk_b, wk_c, wk_d), gain = wk_reference_zoh(1000.0)
+    for f, table in ((0.5, 0.418), (1.0, 0.482), (5.0, 1.039), (16.0, 0.768), (80.0, 0.132)):
+        assert gain(f) == pytest.approx(table, abs=1e-3)  # ISO 2631-1 Table 3, as rounded
+    vehicle = presets.VEHICLES["passenger"]
+    stops, static_load = vehicle.end_stops, vehicle.static_tire_load_n
+    for beta in (None, 0.3):
+        reward_cfg = {"weights": weights, "preference": beta is not None, "travel_scale_m": 0.06}
+        config = {"episode_duration_s": 1.0, "road_classes": ["E"], "reward": reward_cfg}
+        options = None if beta is None else {"preference": beta}
+        env, results, channels, harvested = recorded_episode(config, 3, actions, options)
+        rewards = np.array([r[1] for r in results])
+        infos = [r[-1] for r in results]
+        if beta is None:  # the recording changes nothing
+            assert np.array_equal(rewards, rollout(QuarterCarRSAEnv(config), 3, actions)[1])
+        dt = env.config.simulation.control_interval_s
+        _, a_w, _ = dlsim((wk_a, wk_b, wk_c, wk_d, 1e-3), channels["body_accel_m_s2"].ravel())
+        s = channels["deflection_m"]
+        flat = s.ravel()
+        hits = np.zeros(flat.size)
+        for inside in (flat < -stops.bump_travel_m, flat > stops.rebound_travel_m):
+            hits += inside & ~np.concatenate([[False], inside[:-1]])
+        terms = {  # per control step, over its 10 physics samples
+            "comfort": -np.mean(a_w[:, 0].reshape(steps, -1) ** 2, axis=1),
+            "energy": np.diff(harvested, prepend=0.0) / dt,
+            "travel": -np.mean(s**2, axis=1) / 0.06**2,
+            "end_stop": -hits.reshape(steps, -1).sum(axis=1),
+            "road_holding": -np.mean((channels["tire_force_n"] - static_load) ** 2, axis=1)
+            / static_load**2,
+        }
+        assert -terms["end_stop"].sum() >= 2  # every term is at work
+        # about 3x the rounding errors achieved (energy: the same subtraction as the env's)
+        tolerance = {"comfort": 2e-12, "energy": 1e-15, "travel": 2e-14, "end_stop": 0.0,
+                     "road_holding": 1.2e-14}  # fmt: skip
+        for term, expected in terms.items():
+            got = np.array([info[f"reward_{term}"] for info in infos])
+            error = np.max(np.abs(got - expected)) / np.max(np.abs(expected))
+            assert error <= tolerance[term], (term, error)
+        w = dict(weights)
+        if beta is not None:
+            w["comfort"], w["energy"] = 2 * (1 - beta) * w["comfort"], 2 * beta * w["energy"]
+        expected = sum(w[term] * terms[term] for term in terms)
+        error = np.max(np.abs(rewards - expected)) / np.max(np.abs(expected))
+        assert error <= 7e-13
 
 
 def test_episode_means_of_comfort_and_energy_are_the_benchmark_metrics():
