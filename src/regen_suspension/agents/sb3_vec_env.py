@@ -180,17 +180,9 @@ def unbatch_infos(
     for key, value in infos.items():
         if key.startswith("_") or key in skip:
             continue
-        mask = infos[f"_{key}"]
-        if isinstance(value, Mapping):
-            rows = unbatch_infos(value, num_envs, ())
-            for i in np.flatnonzero(mask):
-                out[i][key] = rows[i]
-            continue
-        values = value.tolist()
-        if mask.all():
-            for info, item in zip(out, values, strict=True):
+        present = infos[f"_{key}"].tolist()
+        items = unbatch_infos(value, num_envs, ()) if isinstance(value, Mapping) else value.tolist()
+        for info, item, here in zip(out, items, present, strict=True):
+            if here:
                 info[key] = item
-        else:
-            for i in np.flatnonzero(mask):
-                out[i][key] = values[i]
     return out

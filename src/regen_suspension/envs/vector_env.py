@@ -165,18 +165,22 @@ class QuarterCarRSAVectorEnv(VectorEnv):
 
     # -- infos --------------------------------------------------------------------------------
     def _step_info(self, terms, clipped, load, rows: np.ndarray | None) -> dict[str, Any]:
-        """The step infos of the columns ``rows`` (mask; None: all)."""
-        values = [terms[:, k] for k in range(len(REWARD_TERMS))]
-        values += [clipped, load, self.task.episode_time_s]
-        infos: dict[str, Any] = {}
+        """The step infos of the columns ``rows`` (mask; None: all), one fresh array per key
+        (rows of one allocation: this runs every step)."""
+        n = self.num_envs
+        if rows is not None and not rows.any():
+            return {}
+        rewards = terms.T.copy()
+        values = [*rewards, clipped.copy(), load.copy(), self.task.episode_time_s.copy()]
         if rows is None:
-            for key, value in zip(STEP_INFO_KEYS, values, strict=True):
-                infos[key] = value.copy()
-                infos[f"_{key}"] = np.ones(self.num_envs, dtype=bool)
-        elif rows.any():
-            for key, value in zip(STEP_INFO_KEYS, values, strict=True):
-                infos[key] = np.where(rows, value, np.zeros((), value.dtype))
-                infos[f"_{key}"] = rows.copy()
+            masks = np.ones((len(values), n), dtype=bool)
+        else:
+            masks = np.repeat(rows[None, :], len(values), axis=0)
+            for value in values:
+                value[~rows] = 0
+        infos: dict[str, Any] = {}
+        for key, value, mask in zip(STEP_INFO_KEYS, values, masks, strict=True):
+            infos[key], infos[f"_{key}"] = value, mask
         return infos
 
     def _add_end_info(self, infos: dict[str, Any], done: np.ndarray) -> None:
