@@ -36,6 +36,7 @@ from .layout import (
     E_STOP,
     E_THRESHOLD,
     E_TYRE,
+    N_AUX_ALL,
     VS,
     VU,
     X_AS,
@@ -226,3 +227,17 @@ def mechanical_energy(y, veh, kind, ap, z_road):
         omega = gx * veh[V_MR] * sd
         energy += 0.5 * ap[A_JTOT] * omega * omega + 0.5 * ap[A_IND] * y[CURRENT] ** 2
     return energy
+
+
+@numba.njit(**_JIT)
+def rhs_batch(y, veh, kind, ap, command, z_road, zd_road):
+    """:func:`car_rhs` over rows of states, compiled as in the kernel: (derivatives, aux,
+    status). For checking the compiled path against independent models."""
+    n = y.shape[0]
+    dy = np.empty_like(y)
+    aux = np.empty((n, N_AUX_ALL))
+    status = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        status[i] = car_rhs(y[i], veh[i], kind, ap, command[i], z_road[i], zd_road[i], dy[i],
+                            aux[i])  # fmt: skip
+    return dy, aux, status
