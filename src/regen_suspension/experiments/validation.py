@@ -194,6 +194,52 @@ def ledger_check(duration_s: float = 30.0) -> list[dict[str, Any]]:
     return rows
 
 
+#: ledger error and solid-stop penetration limits over the ISO classes (issue 7)
+LEDGER_LIMIT = 1e-4
+SOLID_PENETRATION_LIMIT_M = 0.005
+
+
+def end_stop_check(duration_s: float = 20.0, speeds=(5.0, 20.0, 40.0)) -> list[dict[str, Any]]:
+    """Per ISO class A-H: the worst relative ledger error and the deepest penetration into
+    a stop's solid contact of the vehicle RSA at 5, 20 and 40 m/s, at short circuit, the
+    nominal 0.3 ohm, 3 ohm and open circuit, and switching bang-bang between short and open
+    circuit every 70 ms (one car each, its own road)."""
+    rsa = vehicle_scale_rsa()
+    loads = np.array([0.0, rsa.nominal_load_resistance_ohm, 3.0, np.inf])
+    rows = []
+    for index, road_class in enumerate(ISO_CLASSES):
+        road = IsoRoad(road_class=road_class)
+        cars = [(speed, car) for speed in speeds for car in range(loads.size + 1)]
+        sim = QuarterCarSimulator(rsa.absorber, installation=rsa.installation)
+        profiles = [
+            road.profile(speed * (duration_s + 1), np.random.default_rng([index, k]))
+            for k, (speed, _) in enumerate(cars)
+        ]
+        sim.reset(profiles, np.array([speed for speed, _ in cars]))
+        fixed = np.tile(np.append(loads, 0.0), len(speeds))
+        switching = np.arange(len(cars)) % (loads.size + 1) == loads.size
+        for step in range(round(duration_s / sim.config.control_interval_s)):
+            command = fixed.copy()
+            command[switching] = np.inf if (step // 7) % 2 else 0.0
+            sim.step(command)
+        sums = sim.sums()
+        ledger = energy_metrics_from_sums(sums)["energy_balance_error"]
+        worst = int(np.argmax(ledger))
+        hits = int(np.sum(sums.bump_stop_hits + sums.rebound_stop_hits))
+        rows.append({
+            "quantity": f"class {road_class}: worst relative ledger error of {len(cars)} cars "
+                        f"({hits} stop hits; worst at {cars[worst][0]:g} m/s)",
+            "simulated": float(ledger[worst]), "reference": 0.0,
+            "criterion": AtMost(LEDGER_LIMIT),
+        })  # fmt: skip
+        rows.append({
+            "quantity": f"class {road_class}: deepest penetration into a solid stop (m)",
+            "simulated": float(np.max(sums.max_solid_penetration_m)), "reference": 0.0,
+            "criterion": AtMost(SOLID_PENETRATION_LIMIT_M),
+        })  # fmt: skip
+    return rows
+
+
 # -- pass criteria ----------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Relative:
@@ -261,7 +307,9 @@ CHECKS = {
     "W_k gain of the streaming filter at 1 kHz vs ISO 2631-1 Table 3":
         Check(wk_check, Relative(0.02)),
     "energy ledger with the RSA hitting its end stops (30 s)":
-        Check(ledger_check, AtMost(1e-4)),
+        Check(ledger_check, AtMost(LEDGER_LIMIT)),
+    "ledger and solid-stop penetration on ISO classes A-H (5-40 m/s, fixed and bang-bang "
+    "loads, 20 s)": Check(end_stop_check, AtMost(LEDGER_LIMIT)),
 }  # fmt: skip
 
 

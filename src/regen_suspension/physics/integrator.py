@@ -2,7 +2,7 @@
 
 Each physics step is one explicit Runge-Kutta step, or, where the car's stiffest local mode
 would leave the method's accurate region (an end stop engaging, a stiff damper), an adaptive
-number of equal sub-steps chosen from the state at the step's start (``docs/physics.md`` §9).
+number of equal sub-steps chosen from the state at the step's start (``docs/physics.md`` §10).
 The armature current with inductance is advanced by the exponential Runge-Kutta method of the
 same nodes (ETD1 / ETD2RK / Cox-Matthews ETDRK4), exact for its linear decay, so it is stable
 for every load up to open circuit. Energy flows are integrated with the same stages as the

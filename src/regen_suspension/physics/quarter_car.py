@@ -96,9 +96,9 @@ def stop_force(
 
 class EndStops(FrozenModel):
     """Bump (compression) and rebound stops on the wheel deflection: a progressive elastomer
-    (``k1 p + k3 p^3``) over ``solid_penetration_m``, then a stiff contact (the stop is solid)
-    that holds even violent hits within millimetres. ``k_solid`` is chosen so that the contact
-    mode, about ``sqrt(k_solid / 30 kg)``, stays inside RK4's stability limit at 1 ms."""
+    (``k1 p + k3 p^3``), and past its solid height ``solid_penetration_m`` a stiff contact
+    (the stop bottomed out on its seat) that holds even a class-H hit at 40 m/s within a few
+    millimetres; the simulator sub-steps while it is engaged (``docs/physics.md`` §5, §10)."""
 
     bump_travel_m: float = Field(0.075, gt=0, description="compression travel to the bump stop")
     rebound_travel_m: float = Field(0.075, gt=0, description="extension travel to the stop")
