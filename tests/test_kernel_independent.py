@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from regen_suspension.experiments.validation import exact_linear_response
 from regen_suspension.metrics.energy import energy_metrics_from_sums
 from regen_suspension.metrics.iso2631 import wk_analog
 from regen_suspension.metrics.ride import ride_metrics_from_sums
@@ -354,3 +355,30 @@ def test_inductive_armature_is_stable_up_to_open_circuit():
     lag = ride_metrics_from_sums(sim.sums())["weighted_rms_accel"][:3]
     quasi = ride_metrics_from_sums(sims["quasi-static"].sums())["weighted_rms_accel"][:3]
     assert np.all(np.abs(lag / quasi - 1) < 0.025)
+
+
+def test_a_stiff_damper_is_sub_stepped_to_the_exact_response():
+    """9e4 N s/m puts the damping rate c/μ (2900 1/s) past RK4's stability limit at 1 ms,
+    where the run once went silently wrong (a_w of 12 298 m/s² on class C). Sub-stepped, the
+    car matches its exact linear response on class A (no lift-off: within 0.2 %); past the
+    sub-step cap the command is refused, naming the damping and the largest allowed."""
+    car, road, damping = QuarterCar(), IsoRoad(road_class="A"), 9e4
+    sim = QuarterCarSimulator(LinearDamper(coefficient_n_s_per_m=damping), vehicle=car)
+    profiles = [road.profile(20.0 * 61, np.random.default_rng(s)) for s in range(2)]
+    sim.reset(profiles, 20.0)
+    sums, _ = sim.run(60.0, damping)
+    assert np.all(sums.substeps_added >= 2.4e5)  # about five sub-steps per physics step
+    simulated = ride_metrics_from_sums(sums)
+    for name, value in exact_linear_response(car, road, 20.0, damping).items():
+        assert np.mean(simulated[name]) == pytest.approx(value, rel=0.006), name
+    assert np.all(energy_metrics_from_sums(sums)["energy_balance_error"] < 1e-8)
+    with pytest.raises(ValueError, match=r"damping .* the largest this car allows is"):
+        sim.step(1e7)
+
+
+def test_a_contact_too_stiff_for_the_step_is_refused_naming_it():
+    stiff = QuarterCar(end_stops=CAR.end_stops.model_copy(update={"solid_stiffness_n_per_m": 1e12}))
+    with pytest.raises(
+        ValueError, match=r"end_stops .*solid_stiffness_n_per_m.* physics_step_s <="
+    ):
+        QuarterCarSimulator(PRESET.absorber, vehicle=stiff, installation=PRESET.installation)
