@@ -90,10 +90,13 @@ RK_METHODS = {
     "euler": ([0.0], [1.0], [0.0]),
 }
 #: The largest ω h and λ h of a (sub-)step for the car's fastest local oscillation ω and
-#: damping rate λ (1/s). Oscillation: the end stops stiffen a thousandfold within a
-#: millimetre, and the ledger's 1e-4 on class H needs 0.15 there (0.3 gives 5e-4); damping:
-#: RK4 integrates a decay to (λ h)^5/120 per step, and is stable to 2.78.
-OSCILLATION_STEP = 0.07
+#: damping rate λ (1/s). Free oscillation: RK4 keeps an oscillation's energy to about
+#: (ω h)^6/144 per step (2e-6 at 0.25). In contact: the end stops stiffen a thousandfold
+#: within a millimetre, and the ledger's 1e-4 on class H needs 0.07 there (0.3 gives 5e-4,
+#: 0.15 gives 1.5e-4). Damping: RK4 integrates a decay to (λ h)^5/120 per step and is stable
+#: to 2.78.
+OSCILLATION_STEP = 0.25
+CONTACT_OSCILLATION_STEP = 0.07
 DAMPING_STEP = 0.5
 #: The most road samples a (sub-)step may pass: the road's interpolant between samples
 #: carries content near the sample rate, which RK4 integrates accurately only below that
@@ -112,7 +115,8 @@ _JIT = {"cache": True, "error_model": "numpy"}
 @numba.njit(inline="always", **_JIT)
 def stiffest_rate(veh, s, sd, sdd, inertance, damping, h):
     """Upper bounds of the car's fastest local oscillation and damping rate (1/s) over a step
-    of ``h`` (s): the undamped frequency (trace of M⁻¹K) and the damping rate (trace of M⁻¹C),
+    of ``h`` (s), and whether a stop is engaged: the undamped frequency (trace of M⁻¹K) and
+    the damping rate (trace of M⁻¹C),
     with the end stops' tangent stiffness at the deepest penetration the step can reach
     (the deflection s, its rate sd and acceleration sdd extrapolated), the tyre, and the
     absorber's inertance and largest incremental damping at the wheel."""
@@ -128,7 +132,7 @@ def stiffest_rate(veh, s, sd, sdd, inertance, damping, h):
     inv_det = 1.0 / (m_s * m_u + inertance * (m_s + m_u))
     omega2 = ((veh[V_KS] + k_stop) * (m_s + m_u) + veh[V_KT] * (m_s + inertance)) * inv_det
     rate_c = ((damping + c_stop) * (m_s + m_u) + veh[V_CT] * (m_s + inertance)) * inv_det
-    return math.sqrt(omega2), rate_c
+    return math.sqrt(omega2), rate_c, depth > 0.0
 
 
 @numba.njit(inline="always", **_JIT)
@@ -157,9 +161,11 @@ def _substeps(veh, y, aux, z_road, zd_road, h, road_rate):
 @numba.njit(inline="always", **_JIT)
 def substeps_for(rates, h, road_rate=0.0):
     """Sub-steps of a physics step ``h`` (s) for local (oscillation, damping) rates (1/s) and
-    the road samples passed per second (1/s), at most MAX_SUBSTEPS."""
-    omega, rate_c = rates
-    needed = h * max(omega / OSCILLATION_STEP, rate_c / DAMPING_STEP,
+    contact flag of :func:`stiffest_rate`, and the road samples passed per second (1/s), at
+    most MAX_SUBSTEPS."""
+    omega, rate_c, contact = rates
+    oscillation = CONTACT_OSCILLATION_STEP if contact else OSCILLATION_STEP
+    needed = h * max(omega / oscillation, rate_c / DAMPING_STEP,
                      road_rate / ROAD_SAMPLES_PER_STEP)  # fmt: skip
     return min(max(math.ceil(needed), 1), MAX_SUBSTEPS)
 
@@ -476,6 +482,7 @@ def energies(y, veh, kind, ap, road, spacing, distance):
 
 __all__ = [
     "CHUNK",
+    "CONTACT_OSCILLATION_STEP",
     "DAMPING_STEP",
     "MAX_SUBSTEPS",
     "OSCILLATION_STEP",

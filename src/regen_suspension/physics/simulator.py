@@ -225,11 +225,12 @@ class QuarterCarSimulator:
             }
             for cause, rates in causes.items():
                 if substeps_for(rates, step) >= MAX_SUBSTEPS:
-                    omega, rate_c = rates
-                    per_second = max(omega / OSCILLATION_STEP, rate_c / DAMPING_STEP)
+                    omega, rate_c, contact = rates
+                    oscillation = CONTACT_OSCILLATION_STEP if contact else OSCILLATION_STEP
+                    per_second = max(omega / oscillation, rate_c / DAMPING_STEP)
                     raise ValueError(
-                        f"{cause}: the car's stiffest mode ({max(rates):.4g} 1/s) needs "
-                        f"{MAX_SUBSTEPS} or more sub-steps of physics_step_s={step}; use "
+                        f"{cause}: the car's stiffest mode ({max(omega, rate_c):.4g} 1/s) "
+                        f"needs {MAX_SUBSTEPS} or more sub-steps of physics_step_s={step}; use "
                         f"physics_step_s <= {0.99 * MAX_SUBSTEPS / per_second:.3g} s or a "
                         "softer setting"
                     )
