@@ -28,6 +28,7 @@ from .absorber import RSA_KIND, RegenerativeAbsorber
 from .battery import Battery
 from .damper import LINEAR_KIND, HydraulicDamper, LinearDamper
 from .integrator import (
+    CONTACT_OSCILLATION_STEP,
     DAMPING_STEP,
     MAX_SUBSTEPS,
     OSCILLATION_STEP,
