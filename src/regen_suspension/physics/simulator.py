@@ -552,3 +552,103 @@ class QuarterCarSimulator:
         if record:
             channels = {name: traces[:, :, j] for j, name in enumerate(TRACE_NAMES)}
         return self.sums(), channels
+
+    # -- read API for the environments --------------------------------------------------------
+    # What the environments read of the simulator, besides its methods (reset, reset_cars,
+    # step_trusted, sums, failure_reason): one view of the live arrays for compiled
+    # bookkeeping, and named per-car readings for Python. Its other attributes are internal.
+    @dataclass(frozen=True)
+    class KernelView:
+        """The simulator's live per-car arrays (N cars on axis 0), for compiled readers such
+        as the environments' per-step bookkeeping. The kernel updates them in place at every
+        step; :meth:`QuarterCarSimulator.reset` and :meth:`~QuarterCarSimulator.reset_cars`
+        may replace them (a longer road grows the road array), so take a new view after each.
+        Read only: writing to them changes the simulation.
+
+        The column layouts are the contract of :mod:`regen_suspension.physics.layout`:
+        ``state`` by ``ZS, ZU, VS, VU, CURRENT`` and the energies ``E_*`` (``ENERGY_NAMES``,
+        then ``E_ROAD_ABS``), ``stats`` by ``S_*``, ``sensors`` by ``SENSOR_NAMES``,
+        ``status`` the ``FAILURE_*`` codes."""
+
+        state: np.ndarray  # (N, N_STATE): m, m/s, A, J
+        stats: np.ndarray  # (N, N_STATS): running sums since each car's (re)start
+        sensors: np.ndarray  # (N, N_SENSOR): at the end of the last control interval
+        status: np.ndarray  # (N,) int64: FAILURE_NONE while the car runs
+        speed_m_s: np.ndarray  # (N,)
+        road_m: np.ndarray  # (N, samples): elevation j at j * road_spacing_m (padded rows)
+        road_spacing_m: float
+        start_m: np.ndarray  # (N,) where each car started on its road
+        car_time_s: np.ndarray  # (N,) time since each car's (re)start; position =
+        #                         start_m + speed_m_s * car_time_s
+        static_tire_load_n: np.ndarray  # (N,) (m_s + m_u) g
+
+    def kernel_view(self) -> QuarterCarSimulator.KernelView:
+        """The live arrays for compiled readers (:class:`KernelView`), valid until the next
+        :meth:`reset` or :meth:`reset_cars`."""
+        if self.n_cars == 0:
+            raise RuntimeError("call reset() before kernel_view()")
+        return QuarterCarSimulator.KernelView(
+            state=self.y, stats=self.stats, sensors=self.sensors, status=self.status,
+            speed_m_s=self.speed, road_m=self.road, road_spacing_m=self.spacing,
+            start_m=self.distance0, car_time_s=self.car_time,
+            static_tire_load_n=self._static_load,
+        )  # fmt: skip
+
+    def _car_index(self, car: int) -> int:
+        if self.n_cars == 0:
+            raise RuntimeError("call reset() before reading a car")
+        if not (isinstance(car, int | np.integer) and 0 <= car < self.n_cars):
+            raise IndexError(f"car {car!r}: the batch has cars 0..{self.n_cars - 1}")
+        return int(car)
+
+    def car_time_s(self, car: int) -> float:
+        """Time since car ``car``'s (re)start (s); a failed car's clock stopped with it."""
+        i = self._car_index(car)
+        return float(self.car_time[i])
+
+    def car_speed_m_s(self, car: int) -> float:
+        """Car ``car``'s speed along its road (m/s)."""
+        i = self._car_index(car)
+        return float(self.speed[i])
+
+    def car_position_m(self, car: int) -> float:
+        """Where car ``car``'s tyre is on its road (m from the road's start)."""
+        i = self._car_index(car)
+        return float(self.distance0[i] + self.speed[i] * self.car_time[i])
+
+    def road_ahead_m(self, car: int, offsets_m: ArrayLike) -> np.ndarray:
+        """Road elevation (m) at ``offsets_m`` ahead of car ``car``'s tyre (negative: behind),
+        interpolated as the kernel does; distances beyond the road's ends take its ends."""
+        i = self._car_index(car)
+        offsets = np.atleast_1d(np.asarray(offsets_m, dtype=np.float64))
+        if not np.all(np.isfinite(offsets)):
+            raise ValueError("offsets_m must be finite")
+        here = self.distance0[i] + self.speed[i] * self.car_time[i]
+        distances = np.clip(here + offsets, 0.0, self.road_length[i])
+        return RoadProfile(self.spacing, self.road[i]).elevation_at(distances)
+
+    def sensor(self, car: int, name: str) -> float:
+        """Sensor ``name`` (one of :data:`SENSOR_NAMES`, unit in the name) of car ``car`` at
+        the end of the last control interval."""
+        i = self._car_index(car)
+        if name not in SENSOR_NAMES:
+            raise ValueError(f"unknown sensor {name!r}; valid: {', '.join(SENSOR_NAMES)}")
+        return float(self.sensors[i, SENSOR_NAMES.index(name)])
+
+    def sensor_readings(self, car: int) -> dict[str, float]:
+        """Every sensor of car ``car`` by name (:data:`SENSOR_NAMES`)."""
+        row = self.sensors[self._car_index(car)]
+        return {name: float(row[k]) for k, name in enumerate(SENSOR_NAMES)}
+
+    def car_state(self, car: int) -> dict[str, float]:
+        """Car ``car``'s mechanical and electrical state: body and wheel heights (m, from the
+        static equilibrium on a level road at zero elevation), their velocities (m/s) and the
+        armature current (A)."""
+        y = self.y[self._car_index(car)]
+        return {
+            "body_m": float(y[ZS]),
+            "wheel_m": float(y[ZU]),
+            "body_velocity_m_s": float(y[VS]),
+            "wheel_velocity_m_s": float(y[VU]),
+            "current_a": float(y[CURRENT]),
+        }
