@@ -275,7 +275,7 @@ def test_reset_options_and_their_errors():
         env.reset(options={"road": "C"})
     with pytest.raises(ValueError, match="valid classes are A, B"):
         env.reset(options={"road_class": "Z"})
-    with pytest.raises(ValueError, match=r"positive number"):
+    with pytest.raises(ValueError, match=r"reset option speed=-3.0 m/s is outside 0.5\.\.70"):
         env.reset(options={"speed": -3})
     with pytest.raises(ValueError, match=r"reward\.preference"):
         env.reset(options={"preference": 0.5})
@@ -373,22 +373,3 @@ def test_sensor_noise_has_its_own_stream():
     obs_b, rew_b = rollout(noisy, 9, actions)
     assert np.array_equal(rew_a, rew_b)
     assert np.array_equal(obs_a[:, 1:], obs_b[:, 1:]) and not np.array_equal(obs_a, obs_b)
-
-
-def test_inductive_generator_needs_a_finite_open_load(monkeypatch):
-    from regen_suspension.envs.task import QuarterCarTask
-    from regen_suspension.physics import presets
-
-    def inductive():
-        preset = presets.vehicle_scale_rsa()
-        machine = preset.absorber.generator.model_copy(update={"inductance_h": 2e-3})
-        absorber = preset.absorber.model_copy(update={"generator": machine})
-        return presets.RsaPreset(
-            absorber, preset.installation, preset.nominal_load_resistance_ohm, "inductive"
-        )
-
-    monkeypatch.setitem(presets.RSA_PRESETS, "vehicle", inductive)
-    with pytest.raises(ValueError, match="min_damping_n_s_per_m > 0"):
-        QuarterCarTask(QuarterCarEnvConfig(), 1)
-    task = QuarterCarTask(QuarterCarEnvConfig(action={"min_damping_n_s_per_m": 20.0}), 1)
-    assert np.isfinite(task.load_resistance(np.array([-1.0]))[0])

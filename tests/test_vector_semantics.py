@@ -205,7 +205,7 @@ def test_per_column_reset_options_pin_each_column_to_its_road():
         ([{}, {}, "C", {}], TypeError, r"options\[2\] must be a dict"),
         ("C", TypeError, r"a sequence of num_envs dicts"),
         ([{}, {}, {"road": "C"}, {}], ValueError, r"unknown reset options \['road'\]"),
-        ({"speed": [20.0, 20.0, -1.0, 20.0]}, ValueError, r"speed must be a positive number"),
+        ({"speed": [20.0, 20.0, -1.0, 20.0]}, ValueError, r"reset option speed=-1.0 m/s"),
         (
             {"road_class": ["C", "C", "C", "Z"]},
             ValueError,

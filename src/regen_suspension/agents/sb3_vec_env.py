@@ -63,7 +63,7 @@ class EnvColumn:
             task = venv.task
             return {
                 "road_class": lambda: task.road_class[i],
-                "speed_m_s": lambda: float(task.sim.speed[i]),
+                "speed_m_s": lambda: float(task.speed_m_s[i]),
                 "preference": lambda: float(task.preference[i]),
                 "episode_time_s": lambda: float(task.episode_time_s[i]),
                 "elapsed_steps": lambda: int(task.steps[i]),

@@ -1,13 +1,16 @@
 """Compiled per-step bookkeeping of the task (action map, reward terms, observations): with
-numpy, a dozen small-array calls per step would cost more than the physics of one car."""
+numpy, a dozen small-array calls per step would cost more than the physics of one car.
+
+They read only the arrays of ``QuarterCarSimulator.kernel_view()``, whose columns are laid out
+by :mod:`regen_suspension.physics.layout` (the contract between the simulator and its readers).
+"""
 
 from __future__ import annotations
 
 import numba
 import numpy as np
 
-from ..physics.road import road_sample
-from ..physics.simulator import (
+from ..physics.layout import (
     E_HARVESTED,
     S_AW2,
     S_BUMP_HITS,
@@ -20,6 +23,7 @@ from ..physics.simulator import (
     ZS,
     ZU,
 )
+from ..physics.road import road_sample
 
 # reward-term columns, in the order of spec.REWARD_TERMS
 T_COMFORT, T_ENERGY, T_TRAVEL, T_END_STOP, T_ROAD_HOLDING = range(5)
@@ -35,7 +39,9 @@ def apply_actions(
     raw, previous, max_change, damping_lo, damping_hi, gain, r_a, applied, load, clipped
 ):
     """Clip, rate-limit (``max_change`` per step; inf: none) and map actions to loads (ohm),
-    linear in the damping ``gain / (r_a + R_L)``. Returns False if an action is not finite."""
+    linear in the damping ``gain / (r_a + R_L)`` (``gain``, ``r_a``: K and R_a of the physics'
+    ``LoadMap`` at the static stroke). Returns False if an action is not finite."""
+    short = gain / r_a  # the short-circuit damping: load 0 exactly, not a rounding's 1e-17
     for i in range(raw.shape[0]):
         a = raw[i]
         if not np.isfinite(a):
@@ -45,7 +51,12 @@ def apply_actions(
         a = previous[i] + min(max(a - previous[i], -max_change), max_change)
         applied[i] = a
         damping = damping_lo + 0.5 * (a + 1.0) * (damping_hi - damping_lo)
-        load[i] = max(gain / damping - r_a, 0.0) if damping > 0.0 else np.inf
+        if damping <= 0.0:
+            load[i] = np.inf
+        elif damping < short:
+            load[i] = max(gain / damping - r_a, 0.0)
+        else:
+            load[i] = 0.0
     return True
 
 

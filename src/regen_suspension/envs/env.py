@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Mapping
 from typing import Any, ClassVar
 
@@ -37,13 +38,15 @@ class QuarterCarRSAEnv(gym.Env):
 
     ## Action Space
 
-    ``Box(-1, 1, (1,), float32)``, held for the control step. The action sets the electrical
-    damping at the wheel at mid-stroke linearly, ``c(a) = c_min + (a + 1)/2 (c_max - c_min)``
-    with ``c_min = 0`` (open circuit) and ``c_max`` = the short-circuit electrical damping
-    ``K / R_a`` (4119 N s/m for the vehicle preset) by default; the load is
-    ``R_L = K / c - R_a``, ``K = (MR r g(0) k)^2``. Out-of-range actions are
-    clipped and flagged in ``info["action_clipped"]``; NaN or infinite actions are errors. An
-    optional rate limit (``action.rate_limit_per_s``) bounds the change per second.
+    ``Box(-1, 1, (1,), float32)``, held for the control step. The action sets the damping the
+    load gives at the wheel at the static stroke linearly,
+    ``c(a) = c_min + (a + 1)/2 (c_max - c_min)``, with ``c_min = 0`` (open circuit) and
+    ``c_max`` = the short-circuit damping ``K / R_a`` (4564 N s/m for the vehicle preset) by
+    default; the load is ``R_L = K / c - R_a``, ``K = (1 + μ) (MR r g(x0) k)^2``, with the
+    gear train's mesh loss ``μ = 1/η - 1`` (η its efficiency). The map, at any stroke, is
+    :class:`regen_suspension.physics.load_map.LoadMap` (``env.task.load_map``). Out-of-range
+    actions are clipped and flagged in ``info["action_clipped"]``; NaN or infinite actions are
+    errors. An optional rate limit (``action.rate_limit_per_s``) bounds the change per second.
 
     ## Observation Space
 
@@ -104,11 +107,14 @@ class QuarterCarRSAEnv(gym.Env):
     ## Arguments
 
     ``gym.make("regen_suspension/QuarterCarRSA-v0", config=..., render_mode=None)``: ``config``
-    is a spec name from the repository's ``envs/`` folder (default ``quarter_car_rsa_v0``), a
-    mapping, or a :class:`QuarterCarEnvConfig`. ``reset(seed=..., options=...)`` options:
-    ``road_class``, ``speed`` (m/s), ``road_seed`` (same road for every controller),
-    ``preference``. The seed splits into independent streams for the road, the episode draws
-    and the sensor noise. ``render_mode="rgb_array"`` draws the car on the road.
+    is the name of a shipped spec (the repository's ``envs/`` folder, installed with the
+    package; default ``quarter_car_rsa_v0``), a path to a YAML spec file (a ``Path``, or a
+    string ending in ``.yaml``/``.yml`` or containing a path separator), a mapping, or a
+    :class:`QuarterCarEnvConfig`. ``reset(seed=..., options=...)`` options: ``road_class``,
+    ``speed`` (m/s, within the speed envelope of ``physics.limits``), ``road_seed`` (same road
+    for every controller), ``preference``. The seed splits into independent streams for the
+    road, the episode draws and the sensor noise. ``render_mode="rgb_array"`` draws the car on
+    the road.
 
     ## Version History
 
@@ -119,7 +125,7 @@ class QuarterCarRSAEnv(gym.Env):
 
     def __init__(
         self,
-        config: str | Mapping[str, Any] | QuarterCarEnvConfig | None = None,
+        config: str | os.PathLike | Mapping[str, Any] | QuarterCarEnvConfig | None = None,
         render_mode: str | None = None,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -138,7 +144,7 @@ class QuarterCarRSAEnv(gym.Env):
         return self.task.observe()[0], self._reset_info()
 
     def _reset_info(self) -> dict[str, Any]:
-        return {"road_class": self.task.road_class[0], "speed_m_s": float(self.task.sim.speed[0]),
+        return {"road_class": self.task.road_class[0], "speed_m_s": float(self.task.speed_m_s[0]),
                 "preference": float(self.task.preference[0])}  # fmt: skip
 
     def step(self, action):
@@ -156,7 +162,7 @@ class QuarterCarRSAEnv(gym.Env):
             "reward_road_holding": float(row[4]),
             "action_clipped": bool(clipped[0]),
             "load_resistance_ohm": float(load[0]),
-            "episode_time_s": float(self.task.sim.car_time[0]),
+            "episode_time_s": float(self.task.episode_time_s[0]),
         }
         if self._needs_reset:
             if done_by_failure and self.task.failed()[0]:

@@ -4,9 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..physics.road import road_elevations
-from ..physics.simulator import SENSOR_NAMES, ZS, ZU
-
 #: vertical motions are drawn this many times larger than the geometry, to be visible
 EXAGGERATION = 5.0
 
@@ -19,14 +16,12 @@ def draw_quarter_car(task, env: int = 0) -> np.ndarray:
     from matplotlib.patches import Circle, Rectangle
 
     sim = task.sim
-    here = float(sim.distance0[env] + sim.speed[env] * sim.car_time[env])
     span = np.linspace(-4.0, 4.0, 161)
-    ahead = np.clip(here + span, 0.0, float(sim.road_length[env]))
-    road = road_elevations(np.repeat(sim.road[env : env + 1], span.size, axis=0), sim.spacing,
-                           ahead)  # fmt: skip
-    z_s, z_u = EXAGGERATION * sim.y[env, ZS], EXAGGERATION * sim.y[env, ZU]
-    road = EXAGGERATION * road
-    power = sim.sensors[env, SENSOR_NAMES.index("harvested_power_w")]
+    road = EXAGGERATION * sim.road_ahead_m(env, span)
+    state = sim.car_state(env)
+    z_s, z_u = EXAGGERATION * state["body_m"], EXAGGERATION * state["wheel_m"]
+    power = sim.sensor(env, "harvested_power_w")
+    t_now = sim.car_time_s(env)
     stats = sim.sums()
     t = max(stats.duration_s[env], 1e-9)
     a_w = float(np.sqrt(stats.sum_weighted_accel_sq[env] / t))
@@ -44,11 +39,11 @@ def draw_quarter_car(task, env: int = 0) -> np.ndarray:
     ax.plot(0.25 * (-1) ** np.arange(15) + 0.6, coil, color="k", lw=1.5)
     ax.plot([-0.6, -0.6], [wheel_y, body_y], color="tab:orange", lw=6)  # the RSA
     ax.text(-3.9, 2.2, f"harvested {power:7.1f} W (mean {mean_power:.1f} W)", fontsize=9)
-    ax.text(-3.9, 1.95, f"a_w so far {a_w:.3f} m/s²   t = {sim.car_time[env]:.2f} s", fontsize=9)
+    ax.text(-3.9, 1.95, f"a_w so far {a_w:.3f} m/s²   t = {t_now:.2f} s", fontsize=9)
     ax.text(
         -3.9,
         1.7,
-        f"class {task.road_class[env]}, {sim.speed[env]:.1f} m/s "
+        f"class {task.road_class[env]}, {sim.car_speed_m_s(env):.1f} m/s "
         f"(vertical motion x{EXAGGERATION:g})",
         fontsize=9,
     )

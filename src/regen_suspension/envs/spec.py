@@ -76,9 +76,10 @@ RATE_LIMIT_RANGE_PER_S = (1e-2, 1e4)
 
 
 class ActionConfig(FrozenModel):
-    """Map of the action a in [-1, 1] to the load: linear in the electrical damping at the
-    wheel at mid-stroke, ``c(a) = c_min + (a + 1)/2 (c_max - c_min)``, then
-    ``R_L = K / c - R_a`` with ``K = (MR r g(0) k)^2`` (``c = 0``: open circuit)."""
+    """Map of the action a in [-1, 1] to the load: linear in the damping the load gives at
+    the wheel at the static stroke, ``c(a) = c_min + (a + 1)/2 (c_max - c_min)``, then
+    ``R_L = K / c - R_a`` with ``K = (1 + μ) (MR r g(x0) k)^2``, μ the gears' mesh loss
+    (``c = 0``: open circuit; :class:`regen_suspension.physics.load_map.LoadMap`)."""
 
     min_damping_n_s_per_m: float = Field(0.0, ge=0, description="c at a = -1 (0: open)")
     max_damping_n_s_per_m: float | None = Field(

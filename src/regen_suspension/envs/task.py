@@ -13,9 +13,12 @@ import numpy as np
 
 from ..metrics.energy import energy_metrics_from_sums
 from ..metrics.ride import ride_metrics_from_sums
+from ..physics.layout import FAILURE_NONE
+from ..physics.limits import check_speed
+from ..physics.load_map import LoadMap
 from ..physics.presets import RSA_PRESETS, VEHICLES
 from ..physics.road import IsoRoad
-from ..physics.simulator import FAILURE_NONE, QuarterCarSimulator, RunSums
+from ..physics.simulator import QuarterCarSimulator, RunSums
 from ._kernels import N_TERMS, apply_actions, interval_terms, observe_into
 from .spec import REWARD_TERMS, QuarterCarEnvConfig
 
@@ -36,6 +39,7 @@ class QuarterCarTask:
             preset.absorber, vehicle=self.vehicle, installation=preset.installation,
             config=config.simulation,
         )  # fmt: skip
+        self._view: QuarterCarSimulator.KernelView | None = None  # bound at every reset
         self.dt = config.simulation.control_interval_s
         self._setup_action_map(preset)
         self.channels = config.observation.channels
@@ -65,23 +69,18 @@ class QuarterCarTask:
 
     # -- action map ----------------------------------------------------------------------------
     def _setup_action_map(self, preset) -> None:
-        absorber, inst = preset.absorber, preset.installation
-        gen = absorber.generator
-        g0 = float(absorber.mechanism.transmission(inst.static_stroke_m)[0])
-        ratio = inst.motion_ratio * absorber.gear_ratio * g0 * gen.emf_constant_v_s_per_rad
-        self._gain = ratio * ratio  # K: c = K / (R_a + R_L) at the wheel, N s/m * ohm
-        self._r_a = gen.armature_resistance_ohm
-        self.short_circuit_damping = self._gain / self._r_a
+        """The action's damping range, and the constants of the compiled map: the physics'
+        load map (:class:`LoadMap`) at the static stroke, ``R_L = K / c - R_a``."""
+        #: the damping each load sets at the wheel, at any stroke (physics.load_map)
+        self.load_map = LoadMap.of(preset)
+        self._gain = float(self.load_map.gain_n_s_ohm_per_m())
+        self._r_a = self.load_map.armature_resistance_ohm
+        self.short_circuit_damping = float(self.load_map.short_circuit_damping_n_s_per_m())
         act = self.config.action
         self.damping_range = (
             act.min_damping_n_s_per_m,
             act.max_damping_n_s_per_m or self.short_circuit_damping,
         )
-        if gen.inductance_h > 0 and self.damping_range[0] == 0.0:
-            raise ValueError(
-                "the RSA generator has armature inductance, so open circuit is undefined: set "
-                "action.min_damping_n_s_per_m > 0"
-            )
         if not self.damping_range[0] < self.damping_range[1] <= self.short_circuit_damping:
             raise ValueError(
                 f"action damping range {self.damping_range} N s/m must rise within the "
@@ -89,7 +88,8 @@ class QuarterCarTask:
             )
 
     def load_resistance(self, action: np.ndarray) -> np.ndarray:
-        """Load (ohm) for actions in [-1, 1]: linear in the damping ``K / (R_a + R_L)``."""
+        """Load (ohm) for actions in [-1, 1]: linear in the damping ``K / (R_a + R_L)`` at
+        the static stroke (``load_map``)."""
         action = np.ascontiguousarray(action, dtype=np.float64)
         applied, load = np.empty_like(action), np.empty_like(action)
         clipped = np.empty(action.shape, dtype=np.bool_)
@@ -144,6 +144,7 @@ class QuarterCarTask:
             self._started = True
         else:
             self.sim.reset_cars(list(envs), roads, speeds)
+        self._view = self.sim.kernel_view()  # a reset may replace the arrays (a longer road)
 
     def _check_options(self, options: Mapping[str, Any] | None) -> dict[str, Any]:
         """Validated reset options (the road seed made a generator), or errors naming them."""
@@ -160,8 +161,9 @@ class QuarterCarTask:
                 raise ValueError(f"reset option road_class: {error}") from None
         speed = opts.get("speed")
         if speed is not None:
-            if not (_real(speed) and np.isfinite(speed) and speed > 0):
-                raise ValueError(f"reset option speed must be a positive number (m/s); got {speed}")
+            if not _real(speed):
+                raise ValueError(f"reset option speed must be a number (m/s); got {speed!r}")
+            check_speed(float(speed), "reset option speed")
             opts["speed"] = float(speed)
         if opts.get("preference") is not None:
             if not self.config.reward.preference:
@@ -181,11 +183,11 @@ class QuarterCarTask:
     def observe(self, envs: Sequence[int] | None = None) -> np.ndarray:
         """Observations (float32, channels :attr:`channels`, then β if used) of every env, or
         of ``envs`` only: sensor noise is drawn for the envs observed, once per call."""
-        sim, cfg = self.sim, self.config
+        view = self._view
         observe_into(
-            self._full_state, sim.sensors, sim.y, sim.speed, self.prev_action, sim.road,
-            sim.spacing, sim.distance0, sim.car_time, self._preview, self.preference,
-            cfg.reward.preference, self._obs,
+            self._full_state, view.sensors, view.state, view.speed_m_s, self.prev_action,
+            view.road_m, view.road_spacing_m, view.start_m, view.car_time_s, self._preview,
+            self.preference, self.config.reward.preference, self._obs,
         )  # fmt: skip
         rows = range(self.n_envs) if envs is None else list(envs)
         obs = self._obs.copy() if envs is None else self._obs[rows]
@@ -209,10 +211,10 @@ class QuarterCarTask:
         failing = self.sim.step_trusted(load)
         self.prev_action[:] = applied
         self.steps += 1
-        cfg = self.config
+        cfg, view = self.config, self._view
         interval_terms(
-            self.sim.stats, self.sim.y, self._snapshot, self.dt, cfg.reward.travel_scale_m,
-            self.sim.static_tire_load_n, self._weights, self.preference, cfg.reward.preference,
+            view.stats, view.state, self._snapshot, self.dt, cfg.reward.travel_scale_m,
+            view.static_tire_load_n, self._weights, self.preference, cfg.reward.preference,
             self._terms, self._reward, self._hits,
         )  # fmt: skip
         truncated = self.steps >= cfg.episode_steps
@@ -222,7 +224,7 @@ class QuarterCarTask:
         else:
             terminated = self._no_flags.copy()
         if failing:  # a frozen car cannot go on: its episode ends, the others are untouched
-            terminated |= self.sim.status != FAILURE_NONE
+            terminated |= view.status != FAILURE_NONE
             truncated &= ~terminated
         if copy:
             return (self._reward.copy(), self._terms.copy(), terminated, truncated,
@@ -231,7 +233,7 @@ class QuarterCarTask:
 
     def failed(self) -> np.ndarray:
         """Which envs' cars failed (frozen in their last valid state until their reset)."""
-        return self.sim.status != FAILURE_NONE
+        return self._view.status != FAILURE_NONE
 
     def failure_reason(self, env: int) -> str | None:
         """Why env ``env``'s car failed, at its episode time (None if it runs), without the
@@ -241,8 +243,14 @@ class QuarterCarTask:
 
     @property
     def episode_time_s(self) -> np.ndarray:
-        """Simulated time of each env's episode (s); a failed car's clock stopped with it."""
-        return self.sim.car_time
+        """Simulated time of each env's episode (s, the live array: copy to keep it); a
+        failed car's clock stopped with it."""
+        return self._view.car_time_s
+
+    @property
+    def speed_m_s(self) -> np.ndarray:
+        """Each env's vehicle speed in its episode (m/s, the live array)."""
+        return self._view.speed_m_s
 
     def episode_metrics(self, env: int) -> dict[str, float]:
         """The benchmark metrics of env ``env``'s episode so far (offline definitions); the

@@ -35,6 +35,7 @@ each column to its own road. An autoreset uses no options.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Mapping, Sequence
 from typing import Any, ClassVar
 
@@ -67,7 +68,7 @@ class QuarterCarRSAVectorEnv(VectorEnv):
     def __init__(
         self,
         num_envs: int = 1,
-        config: str | Mapping[str, Any] | QuarterCarEnvConfig | None = None,
+        config: str | os.PathLike | Mapping[str, Any] | QuarterCarEnvConfig | None = None,
         render_mode: str | None = None,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
     ) -> None:
@@ -207,7 +208,7 @@ class QuarterCarRSAVectorEnv(VectorEnv):
             classes[i] = self.task.road_class[i]
         infos["road_class"], infos["_road_class"] = classes, rows.copy()
         task = self.task
-        for key, value in (("speed_m_s", task.sim.speed), ("preference", task.preference)):
+        for key, value in (("speed_m_s", task.speed_m_s), ("preference", task.preference)):
             infos[key], infos[f"_{key}"] = np.where(rows, value, 0.0), rows.copy()
         return infos
 
