@@ -149,12 +149,22 @@ def _substeps(veh, y, aux, z_road, zd_road, h, road_rate):
     KINK_SUBSTEPS when the tyre lands or lifts off or a stop engages or releases within it
     (a stiffness jump there costs accuracy in proportion to the step squared)."""
     s, sd, sdd = aux[X_S], aux[X_SD], aux[X_AS] - aux[X_AU]
-    rates = stiffest_rate(veh, s, sd, sdd, aux[X_INERTANCE], aux[X_DAMPING], h)
-    n = substeps_for(rates, h, road_rate)
     sd_mean = sd + 0.5 * sdd * h
     kink = _crosses(veh[V_DELTA0] + z_road - y[ZU], zd_road - y[VU], h)
     kink = kink or _crosses(-veh[V_BUMP] - s, -sd_mean, h)
     kink = kink or _crosses(s - veh[V_REBOUND], sd_mean, h)
+    reach = abs(sd_mean) * h
+    if not kink and -veh[V_BUMP] + reach < s < veh[V_REBOUND] - reach:  # the common case
+        b, m_s, m_u = aux[X_INERTANCE], veh[V_MS], veh[V_MU]
+        inv_det = 1.0 / (m_s * m_u + b * (m_s + m_u))
+        omega2 = (veh[V_KS] * (m_s + m_u) + veh[V_KT] * (m_s + b)) * inv_det
+        rate_c = (aux[X_DAMPING] * (m_s + m_u) + veh[V_CT] * (m_s + b)) * inv_det
+        hh = h * h
+        if (hh * omega2 <= OSCILLATION_STEP * OSCILLATION_STEP and h * rate_c <= DAMPING_STEP
+                and h * road_rate <= ROAD_SAMPLES_PER_STEP):  # fmt: skip
+            return 1  # one step: no square root, no division by the targets
+    rates = stiffest_rate(veh, s, sd, sdd, aux[X_INERTANCE], aux[X_DAMPING], h)
+    n = substeps_for(rates, h, road_rate)
     return max(n, KINK_SUBSTEPS) if kink else n
 
 
@@ -266,20 +276,20 @@ def _combine(i, c, h, y, k, rk_b, ap, etd, history):
     n_state = y.shape[1]
     stages = rk_b.shape[0]
     i_old = y[i, CURRENT]
-    finite = True
+    total = 0.0  # a NaN or infinity anywhere makes the sum non-finite: one test, not 14
     for j in range(n_state):
         acc = 0.0
         for st in range(stages):
             acc += rk_b[st] * k[c, st, j]
         y[i, j] += h * acc
-        finite = finite and np.isfinite(y[i, j])
+        total += y[i, j]
     if etd[c, 0] != 0.0:
         i_new = _etd_final(stages, i_old, history[c], k[c], etd[c])
         y[i, CURRENT] = i_new
         # the magnetic energy's change, exactly: what is left reached the load
         y[i, E_HARVESTED] -= 0.5 * ap[A_IND] * (i_new * i_new - i_old * i_old)
-        finite = finite and np.isfinite(i_new)
-    return finite
+        total += i_new
+    return np.isfinite(total)
 
 
 @numba.njit(inline="always", **_JIT)
