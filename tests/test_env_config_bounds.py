@@ -58,7 +58,7 @@ BOUNDED = {
     ),
     "episode": (
         lambda v: {"episode_duration_s": v}, "episode_duration_s",
-        (0.01, limits.MAX_EPISODE_DURATION_S),
+        (limits.MIN_EPISODE_DURATION_S, limits.MAX_EPISODE_DURATION_S),
     ),
     "control_interval": (
         lambda v: {"simulation": {"physics_step_s": 1e-3, "control_interval_s": v},
@@ -119,7 +119,7 @@ def valid_configs(draw) -> dict:
         "rsa_preset": preset,
         "road_classes": draw(st.lists(st.sampled_from(ISO_CLASSES), min_size=1, max_size=3)),
         "speed_range_m_s": [lo_speed, draw(bounded(lo_speed, limits.MAX_SPEED_M_S))],
-        "episode_duration_s": 0.01 * draw(st.sampled_from([1, 7, 100, 60_000])),
+        "episode_duration_s": 0.01 * draw(st.sampled_from([100, 170, 1000, 60_000])),
         "action": {
             "min_damping_n_s_per_m": low_damping,
             "max_damping_n_s_per_m": high_damping,

@@ -20,6 +20,9 @@ from regen_suspension.physics.dynamics import port_batch, rhs_batch
 from regen_suspension.physics.integrator import etd_coefficients, phi_functions
 from regen_suspension.physics.presets import vehicle_scale_rsa
 from regen_suspension.physics.quarter_car import (
+    V_G,
+    V_MS,
+    V_MU,
     QuarterCar,
     car_kernel_parameters,
     stop_elastic,
@@ -137,7 +140,8 @@ def _reference_rhs(car, installation, absorber, y, z_road, zd_road, load):
     return {
         "body acceleration": (L.VS, a_s),
         "wheel acceleration": (L.VU, a_u),
-        "road power": (L.E_ROAD, f_tyre * zd_road),
+        # the static load's share, exact in the integrator, is not in the right-hand side
+        "dynamic road power": (L.E_ROAD, (f_tyre - car.static_tire_load_n) * zd_road),
         "tyre damping": (
             L.E_TYRE,
             f_tyre * rate - car.tire_stiffness_n_per_m * np.maximum(compression, 0) * rate,
@@ -234,8 +238,8 @@ def test_rsa_car_at_a_fixed_load_matches_its_exact_linearized_response():
 def _reference_run(sim, command, t_end):
     """Integrate the compiled right-hand side of car 0 with scipy's DOP853 (tight
     tolerances, its own step control) from the simulator's initial state. The armature's
-    di/dt = N - λ i and the load's power (the armature's less the magnetic) are rebuilt from
-    the right-hand side's outputs."""
+    di/dt = N - λ i, the load's power (the armature's less the magnetic) and the static load's
+    share of the road's power (which the kernel adds exactly) are rebuilt here."""
     veh, kind, params = sim.veh[:1], sim.kind, sim.absorber_params
     road, spacing, speed = sim.road[0], sim.spacing, sim.speed[0]
     inductance = sim.absorber.generator.inductance_h
@@ -246,6 +250,7 @@ def _reference_run(sim, command, t_end):
         dy, aux, _ = rhs_batch(y[None, :], veh, kind, params, cmd, np.array([z]),
                                np.array([speed * slope]))  # fmt: skip
         dy = dy[0]
+        dy[L.E_ROAD] += (sim.veh[0, V_MS] + sim.veh[0, V_MU]) * sim.veh[0, V_G] * speed * slope
         if inductance > 0:
             dy[L.CURRENT] -= aux[0, L.X_DECAY] * y[L.CURRENT]
             dy[L.E_HARVESTED] -= inductance * y[L.CURRENT] * dy[L.CURRENT]
@@ -304,20 +309,19 @@ def test_exponential_armature_update_matches_dop853():
 
 
 def test_exponential_update_is_exact_for_a_constant_forcing():
-    """di/dt = N - λ i with N constant: the exponential methods give the exact
+    """di/dt = N - λ i with N constant: ETDRK4 gives the exact
     e^{-λh} i + (1 - e^{-λh}) N/λ for every λh from 1e-8 to 1e8 and at open circuit."""
     h, i0, forcing = 1e-3, 3.0, 5e4
     for decay in np.concatenate([np.geomspace(1e-5, 1e11, 60), [np.inf]]):
         z = -decay * h
         exact = 0.0 if np.isinf(decay) else np.exp(z) * i0 - np.expm1(z) / decay * forcing
-        for stages in (1, 2, 4):
-            co = np.zeros(7)
-            etd_coefficients(decay, h, stages, co)
-            if stages == 4:
-                update = co[1] * i0 + (co[4] + 4 * co[5] + co[6]) * forcing
-            else:
-                update = co[1] * i0 + co[4] * forcing
-            assert update == pytest.approx(exact, rel=1e-12, abs=1e-300), (decay, stages)
+        co = np.zeros(7)
+        etd_coefficients(decay, h, co)
+        update = co[1] * i0 + (co[4] + 4 * co[5] + co[6]) * forcing
+        assert update == pytest.approx(exact, rel=1e-12, abs=1e-300), decay
+        stage = co[2] * i0 + co[3] * forcing  # the half step, exactly
+        half = 0.0 if np.isinf(decay) else np.exp(z / 2) * i0 - np.expm1(z / 2) / decay * forcing
+        assert stage == pytest.approx(half, rel=1e-12, abs=1e-300), decay
     for z in (-0.49, -0.5, -0.51, -3.0):  # series and closed forms agree where they meet
         p1, p2, p3 = phi_functions(z)
         e = np.exp(z)

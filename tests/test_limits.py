@@ -164,8 +164,10 @@ def test_env_speed_and_episode_bounds_name_field_and_limit():
         QuarterCarEnvConfig(speed_range_m_s=(30.0, 20.0))
     with pytest.raises(ValidationError, match=r"episode_duration_s=600\.01 s exceeds 600 s"):
         QuarterCarEnvConfig(episode_duration_s=600.01)
-    with pytest.raises(ValidationError, match="whole number of control intervals"):
+    with pytest.raises(ValidationError, match=r"episode_duration_s=1e-300 s is shorter than 1 s"):
         QuarterCarEnvConfig(episode_duration_s=1e-300)
+    with pytest.raises(ValidationError, match="whole number of control intervals"):
+        QuarterCarEnvConfig(episode_duration_s=1.005)
 
 
 def test_physics_step_limit_is_the_wk_filters():

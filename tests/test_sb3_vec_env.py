@@ -11,7 +11,7 @@ from regen_suspension.envs.env import QuarterCarRSAEnv
 from regen_suspension.physics import presets
 from regen_suspension.physics.quarter_car import EndStops, QuarterCar
 
-SHORT = {"episode_duration_s": 0.5}
+SHORT = {"episode_duration_s": 1.0}
 #: episodes ending at different steps: end-stop terminations on rough roads, truncations
 MIXED = {**SHORT, "road_classes": ["C", "F"], "termination": {"on_end_stop_hit": True}}
 SOFT_STOPS = QuarterCar(
@@ -82,7 +82,7 @@ def test_failed_cars_are_reported_as_dummy_vec_env_reports_them(monkeypatch):
 
 
 def test_set_options_pins_per_env_roads_for_the_next_reset_only():
-    n, steps = 3, 70
+    n, steps = 3, 120
     actions = np.random.default_rng(2).uniform(-1, 1, (steps, n, 1)).astype(np.float32)
     ours, reference = pair(n, {**SHORT, "road_classes": ["A", "B"]}, 9)
     options = [{"road_seed": 40 + i, "road_class": "CDE"[i]} for i in range(n)]

@@ -135,10 +135,10 @@ def test_reset_options_are_passed_to_every_column_like_sync_vector_env():
 
 def test_episode_metrics_are_in_the_infos_of_the_ending_step():
     n = 3
-    venv = QuarterCarRSAVectorEnv(n, {"episode_duration_s": 0.5})
+    venv = QuarterCarRSAVectorEnv(n, {"episode_duration_s": 1.0})
     venv.reset(seed=0)
     action = np.zeros((n, 1), np.float32)
-    for _ in range(49):
+    for _ in range(99):
         _, _, _, truncated, infos = venv.step(action)
         assert "episode_metrics" not in infos and not truncated.any()
     _, _, _, truncated, infos = venv.step(action)

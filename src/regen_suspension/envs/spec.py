@@ -233,6 +233,12 @@ class QuarterCarEnvConfig(FrozenModel):
     @field_validator("episode_duration_s")
     @classmethod
     def _duration_in_envelope(cls, value: float) -> float:
+        if value < limits.MIN_EPISODE_DURATION_S:
+            raise ValueError(
+                f"episode_duration_s={value!r} s is shorter than "
+                f"{limits.MIN_EPISODE_DURATION_S:g} s (ISO 2631-1's W_k needs seconds to "
+                "settle: a shorter episode's comfort and energy metrics measure the start)"
+            )
         if value > limits.MAX_EPISODE_DURATION_S:
             raise ValueError(
                 f"episode_duration_s={value!r} s exceeds {limits.MAX_EPISODE_DURATION_S:g} s "

@@ -13,12 +13,14 @@ import numba
 import numpy as np
 
 from .absorber import (
+    A_FC,
     A_FOLD,
     A_HALFP,
     A_IND,
     A_JTOT,
     A_REST,
     A_TOGGLE,
+    A_VS,
     A_XMAX,
     A_XMIN,
     RSA_KIND,
@@ -101,6 +103,18 @@ def port(kind, ap, command, x, xd, current):
             rotor, damping)  # fmt: skip
 
 
+@numba.njit(inline="always", **_JIT)
+def velocity_switch_width(kind, ap):
+    """The stroke velocity band (m/s) over which the absorber's force switches as the stroke
+    reverses: the RSA's smoothed Coulomb friction, 0 for the hydraulic damper's kink between
+    its rebound and compression slopes, -1 for none. The integrator sub-steps through it."""
+    if kind == HYDRAULIC_KIND:
+        return 0.0
+    if kind == RSA_KIND and ap[A_FC] > 0.0:
+        return ap[A_VS]
+    return -1.0
+
+
 @numba.njit(**_JIT)
 def port_batch(kind, ap, command, x, xd, current):
     """:func:`port` over arrays, compiled as in the kernel: (N, 12) rows in its order. For
@@ -170,7 +184,10 @@ def car_rhs(y, veh, kind, ap, command, z_road, zd_road, dy, aux):
     dy[VS] = a_s
     dy[VU] = a_u
     dy[CURRENT] = forcing  # the integrator adds the decay -λ i exactly
-    dy[E_ROAD] = f_tyre * zd_road
+    # the road's power less the static load's share, (m_s + m_u) g z_r', which the
+    # integrator adds exactly as its work on the road's rise: the quadrature then integrates
+    # only the dynamic load (at the start from rest, nothing)
+    dy[E_ROAD] = (f_tyre - (m_s + m_u) * g) * zd_road
     dy[E_ROAD_ABS] = abs(f_tyre * zd_road)
     dy[E_TYRE] = f_tyre * compression_rate - tyre_elastic_rate
     dy[E_STOP] = -f_stop * sd - elastic_rate

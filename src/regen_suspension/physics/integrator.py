@@ -4,7 +4,7 @@ Each physics step is one explicit Runge-Kutta step, or, where the car's stiffest
 would leave the method's accurate region (an end stop engaging, a stiff damper), an adaptive
 number of equal sub-steps chosen from the state at the step's start (``docs/physics.md`` §10).
 The armature current with inductance is advanced by the exponential Runge-Kutta method of the
-same nodes (ETD1 / ETD2RK / Cox-Matthews ETDRK4), exact for its linear decay, so it is stable
+same nodes (Cox & Matthews' ETDRK4), exact for its linear decay, so it is stable
 for every load up to open circuit. Energy flows are integrated with the same stages as the
 state, the magnetic energy's change exactly, so the ledger closes to the integrator's accuracy.
 
@@ -24,13 +24,14 @@ import numpy as np
 
 from ..metrics.iso2631 import filter_step
 from .absorber import A_IND, RSA_KIND
-from .dynamics import car_rhs, mechanical_energy
+from .dynamics import car_rhs, mechanical_energy, velocity_switch_width
 from .layout import (
     B_CURTAILED,
     B_SOC,
     B_STORED,
     CURRENT,
     E_HARVESTED,
+    E_ROAD,
     N_AUX,
     N_AUX_ALL,
     S_AS2,
@@ -73,6 +74,7 @@ from .quarter_car import (
     V_KS,
     V_KSOLID,
     V_KT,
+    V_MR,
     V_MS,
     V_MU,
     V_ONSET,
@@ -82,12 +84,11 @@ from .quarter_car import (
 )
 from .road import road_sample
 
-#: Explicit Runge-Kutta methods whose stage k depends on stage k-1 only (so a tableau is
-#: its sub-diagonal): (stage coefficients a[k, k-1], weights b, nodes c).
+#: The explicit Runge-Kutta method, its stage k depending on stage k-1 only (so the tableau
+#: is its sub-diagonal): (stage coefficients a[k, k-1], weights b, nodes c). Only RK4: Euler
+#: and Heun miss the imaginary axis in their stability regions (every oscillation grows).
 RK_METHODS = {
     "rk4": ([0.0, 0.5, 0.5, 1.0], [1 / 6, 1 / 3, 1 / 3, 1 / 6], [0.0, 0.5, 0.5, 1.0]),
-    "heun": ([0.0, 1.0], [0.5, 0.5], [0.0, 1.0]),
-    "euler": ([0.0], [1.0], [0.0]),
 }
 #: The largest ω h and λ h of a (sub-)step for the car's fastest local oscillation ω and
 #: damping rate λ (1/s). Free oscillation: RK4 keeps an oscillation's energy to about
@@ -104,6 +105,10 @@ DAMPING_STEP = 0.5
 ROAD_SAMPLES_PER_STEP = 1.0
 #: Sub-steps of a physics step in which the tyre or a stop makes or breaks contact.
 KINK_SUBSTEPS = 32
+#: The largest share of the absorber's switching band (smoothed Coulomb friction) that a
+#: sub-step may cross as the stroke reverses: at a 1 ms step the 20 N friction of the
+#: vehicle preset, switching over 10 mm/s, cost a ledger error of 4e-4 in a 10 ms episode.
+SWITCH_STEP = 0.25
 #: The most sub-steps a physics step may take; a configuration that needs more is refused.
 MAX_SUBSTEPS = 256
 #: cars interleaved by one thread of the kernel
@@ -143,18 +148,36 @@ def _crosses(value, rate, h):
 
 
 @numba.njit(inline="always", **_JIT)
-def _substeps(veh, y, aux, z_road, zd_road, h, road_rate):
+def _switch_substeps(width, mr, sd, sdd, h):
+    """Sub-steps for the absorber's force switching as the stroke reverses (width of the
+    band in m/s from :func:`dynamics.velocity_switch_width`): while the stroke velocity can
+    reach the band within the step, at most SWITCH_STEP of the band is crossed per sub-step;
+    a kink (width 0) takes KINK_SUBSTEPS when it is crossed."""
+    if width < 0.0:
+        return 1
+    xd, xdd = mr * sd, mr * sdd
+    if width == 0.0:
+        return KINK_SUBSTEPS if _crosses(xd, xdd, h) else 1
+    if abs(xd) > 3.0 * width + abs(xdd) * h:
+        return 1
+    return min(max(math.ceil(h * abs(xdd) / (SWITCH_STEP * width)), 1), MAX_SUBSTEPS)
+
+
+@numba.njit(inline="always", **_JIT)
+def _substeps(veh, width, y, aux, z_road, zd_road, h, road_rate):
     """Sub-steps of the (rest of a) physics step h (s) from a stage-0 evaluation: by the
-    local rates (:func:`stiffest_rate`), the road samples passed, and at least
-    KINK_SUBSTEPS when the tyre lands or lifts off or a stop engages or releases within it
-    (a stiffness jump there costs accuracy in proportion to the step squared)."""
+    local rates (:func:`stiffest_rate`), the road samples passed, the absorber's switching
+    band (:func:`_switch_substeps`), and at least KINK_SUBSTEPS when the tyre lands or lifts
+    off or a stop engages or releases within it (a stiffness jump there costs accuracy in
+    proportion to the step squared)."""
     s, sd, sdd = aux[X_S], aux[X_SD], aux[X_AS] - aux[X_AU]
     sd_mean = sd + 0.5 * sdd * h
     kink = _crosses(veh[V_DELTA0] + z_road - y[ZU], zd_road - y[VU], h)
     kink = kink or _crosses(-veh[V_BUMP] - s, -sd_mean, h)
     kink = kink or _crosses(s - veh[V_REBOUND], sd_mean, h)
+    switching = _switch_substeps(width, veh[V_MR], sd, sdd, h)
     reach = abs(sd_mean) * h
-    if not kink and -veh[V_BUMP] + reach < s < veh[V_REBOUND] - reach:  # the common case
+    if switching == 1 and not kink and -veh[V_BUMP] + reach < s < veh[V_REBOUND] - reach:
         b, m_s, m_u = aux[X_INERTANCE], veh[V_MS], veh[V_MU]
         inv_det = 1.0 / (m_s * m_u + b * (m_s + m_u))
         omega2 = (veh[V_KS] * (m_s + m_u) + veh[V_KT] * (m_s + b)) * inv_det
@@ -164,7 +187,7 @@ def _substeps(veh, y, aux, z_road, zd_road, h, road_rate):
                 and h * road_rate <= ROAD_SAMPLES_PER_STEP):  # fmt: skip
             return 1  # one step: no square root, no division by the targets
     rates = stiffest_rate(veh, s, sd, sdd, aux[X_INERTANCE], aux[X_DAMPING], h)
-    n = substeps_for(rates, h, road_rate)
+    n = max(substeps_for(rates, h, road_rate), switching)
     return max(n, KINK_SUBSTEPS) if kink else n
 
 
@@ -200,10 +223,11 @@ def phi_functions(z):
 
 
 @numba.njit(**_JIT)
-def etd_coefficients(decay, h, stages, out):
-    """Coefficients of the exponential RK method matching the explicit one (``stages`` 1:
-    ETD1, 2: ETD2RK, 4: ETDRK4 of Cox & Matthews 2002) for ``di/dt = N - λ i`` with decay λ
-    (1/s, inf: open circuit) over a step h (s): out[1:] = E, E2, Q, c1, c2, c3."""
+def etd_coefficients(decay, h, out):
+    """Coefficients of Cox & Matthews' ETDRK4 (2002), the exponential method of RK4's nodes,
+    for ``di/dt = N - λ i`` with decay λ (1/s, inf: open circuit) over a step h (s): out[0]
+    = 1 (in use), out[1:] = e^z, e^{z/2}, (h/2) φ1(z/2), and the weights of N1, N2 and N3, N4
+    with z = -λ h."""
     out[0] = 1.0
     if np.isinf(decay):
         for j in range(1, 7):
@@ -212,38 +236,28 @@ def etd_coefficients(decay, h, stages, out):
     z = -decay * h
     p1, p2, p3 = phi_functions(z)
     out[1] = math.exp(z)
-    if stages == 4:
-        out[2] = math.exp(0.5 * z)
-        half, _, _ = phi_functions(0.5 * z)
-        out[3] = 0.5 * h * half
-        out[4] = h * (p1 - 3.0 * p2 + 4.0 * p3)
-        out[5] = h * (p2 - 2.0 * p3)
-        out[6] = h * (4.0 * p3 - p2)
-    else:
-        out[4] = h * p1
-        out[5] = h * p2
+    out[2] = math.exp(0.5 * z)
+    half, _, _ = phi_functions(0.5 * z)
+    out[3] = 0.5 * h * half
+    out[4] = h * (p1 - 3.0 * p2 + 4.0 * p3)
+    out[5] = h * (p2 - 2.0 * p3)
+    out[6] = h * (4.0 * p3 - p2)
 
 
 @numba.njit(inline="always", **_JIT)
-def _etd_stage(st, stages, i_n, history, k_c, co):
+def _etd_stage(st, i_n, history, k_c, co):
     """The current at stage ``st`` > 0 (A); ``history`` holds the stages' currents."""
-    if stages == 4:
-        if st == 1:
-            return co[2] * i_n + co[3] * k_c[0, CURRENT]
-        if st == 2:
-            return co[2] * i_n + co[3] * k_c[1, CURRENT]
-        return co[2] * history[1] + co[3] * (2.0 * k_c[2, CURRENT] - k_c[0, CURRENT])
-    return co[1] * i_n + co[4] * k_c[0, CURRENT]  # ETD2RK's predictor
+    if st == 1:
+        return co[2] * i_n + co[3] * k_c[0, CURRENT]
+    if st == 2:
+        return co[2] * i_n + co[3] * k_c[1, CURRENT]
+    return co[2] * history[1] + co[3] * (2.0 * k_c[2, CURRENT] - k_c[0, CURRENT])
 
 
 @numba.njit(inline="always", **_JIT)
-def _etd_final(stages, i_n, history, k_c, co):
-    if stages == 4:
-        n2n3 = k_c[1, CURRENT] + k_c[2, CURRENT]
-        return co[1] * i_n + co[4] * k_c[0, CURRENT] + 2.0 * co[5] * n2n3 + co[6] * k_c[3, CURRENT]
-    if stages == 2:
-        return history[1] + co[5] * (k_c[1, CURRENT] - k_c[0, CURRENT])
-    return co[1] * i_n + co[4] * k_c[0, CURRENT]
+def _etd_final(i_n, k_c, co):
+    n2n3 = k_c[1, CURRENT] + k_c[2, CURRENT]
+    return co[1] * i_n + co[4] * k_c[0, CURRENT] + 2.0 * co[5] * n2n3 + co[6] * k_c[3, CURRENT]
 
 
 @numba.njit(inline="always", **_JIT)
@@ -252,7 +266,6 @@ def _stage(i, c, st, h, t_start, y, y_stage, k, aux_out, veh, kind, ap, road, sp
     """Evaluate stage ``st`` of car i (chunk slot c) for a step of h (s) from ``t_start`` (s,
     the car's clock); returns the right-hand side's status code."""
     n_state = y.shape[1]
-    stages = rk_a.shape[0]
     if st == 0:
         for j in range(n_state):
             y_stage[c, j] = y[i, j]
@@ -261,7 +274,7 @@ def _stage(i, c, st, h, t_start, y, y_stage, k, aux_out, veh, kind, ap, road, sp
         for j in range(n_state):
             y_stage[c, j] = y[i, j] + step_a * k[c, st - 1, j]
         if etd[c, 0] != 0.0:
-            y_stage[c, CURRENT] = _etd_stage(st, stages, y[i, CURRENT], history[c], k[c], etd[c])
+            y_stage[c, CURRENT] = _etd_stage(st, y[i, CURRENT], history[c], k[c], etd[c])
     history[c, st] = y_stage[c, CURRENT]
     if st == 0 or rk_c[st] != rk_c[st - 1]:  # RK4's middle stages share a time
         distance = distance0[i] + speed[i] * (t_start + rk_c[st] * h)
@@ -271,8 +284,9 @@ def _stage(i, c, st, h, t_start, y, y_stage, k, aux_out, veh, kind, ap, road, sp
 
 
 @numba.njit(inline="always", **_JIT)
-def _combine(i, c, h, y, k, rk_b, ap, etd, history):
-    """Complete car i's step of h (s); False if its state is no longer finite."""
+def _combine(i, c, h, y, k, rk_b, ap, etd, static_work):
+    """Complete car i's step of h (s), adding ``static_work`` (J), the static tyre load's
+    exact work on the road's rise over the step; False if the state is no longer finite."""
     n_state = y.shape[1]
     stages = rk_b.shape[0]
     i_old = y[i, CURRENT]
@@ -283,13 +297,20 @@ def _combine(i, c, h, y, k, rk_b, ap, etd, history):
             acc += rk_b[st] * k[c, st, j]
         y[i, j] += h * acc
         total += y[i, j]
+    y[i, E_ROAD] += static_work
     if etd[c, 0] != 0.0:
-        i_new = _etd_final(stages, i_old, history[c], k[c], etd[c])
+        i_new = _etd_final(i_old, k[c], etd[c])
         y[i, CURRENT] = i_new
         # the magnetic energy's change, exactly: what is left reached the load
         y[i, E_HARVESTED] -= 0.5 * ap[A_IND] * (i_new * i_new - i_old * i_old)
         total += i_new
     return np.isfinite(total)
+
+
+@numba.njit(inline="always", **_JIT)
+def _static_load(veh):
+    """(m_s + m_u) g (N): the tyre's static load."""
+    return (veh[V_MS] + veh[V_MU]) * veh[V_G]
 
 
 @numba.njit(inline="always", **_JIT)
@@ -307,6 +328,7 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
     n_cars, n_state = y.shape
     stages = rk_b.shape[0]
     inductive = kind == RSA_KIND and ap[A_IND] > 0.0
+    width = velocity_switch_width(kind, ap)
     n_chunks = (n_cars + CHUNK - 1) // CHUNK
     for chunk in numba.prange(n_chunks):
         first = chunk * CHUNK
@@ -320,6 +342,7 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
         harvested_before = np.empty(CHUNK)
         road_z = np.empty(CHUNK)
         road_slope = np.empty(CHUNK)
+        z_start = np.empty(CHUNK)  # the road under the tyre at the (sub-)step's start
         y_start = np.empty((CHUNK, n_state))  # state before the step: restored on failure
         code_now = np.zeros(CHUNK, dtype=np.int64)
         fine = np.ones(CHUNK, dtype=np.int64)
@@ -338,14 +361,15 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
                 code_now[c] = _stage(i, c, 0, h, t_start, y, y_stage, k, aux[c], veh, kind, ap,
                                      road, spacing, distance0, speed, rk_a, rk_c, command,
                                      road_z, road_slope, etd, history)  # fmt: skip
+                z_start[c] = road_z[c]
                 a_w = filter_step(wk_blocks, wk_b, wk_c, wk_d, wk_state[i], aux[c, X_AS])
                 _accumulate(stats[i], veh[i], aux[c], a_w, h)
                 if record:
                     _record(trace[i, step], t_start, road_z[c], y[i], aux[c], a_w)
-                fine[c] = _substeps(veh[i], y[i], aux[c], road_z[c], speed[i] * road_slope[c], h,
-                                    speed[i] / spacing)  # fmt: skip
+                fine[c] = _substeps(veh[i], width, y[i], aux[c], road_z[c],
+                                    speed[i] * road_slope[c], h, speed[i] / spacing)  # fmt: skip
                 if inductive:
-                    etd_coefficients(aux[c, X_DECAY], h / fine[c], stages, etd[c])
+                    etd_coefficients(aux[c, X_DECAY], h / fine[c], etd[c])
             # cars without sub-steps: the remaining stages, interleaved
             for st in range(1, stages):
                 for c in range(count):
@@ -361,7 +385,8 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
                 if status[i] != 0:
                     continue
                 if fine[c] == 1:
-                    finite = _combine(i, c, h, y, k, rk_b, ap, etd, history)
+                    static = _static_load(veh[i]) * (road_z[c] - z_start[c])
+                    finite = _combine(i, c, h, y, k, rk_b, ap, etd, static)
                 else:  # sub-steps, one car at a time, each sized from its own start
                     finite = True
                     elapsed = 0.0
@@ -373,7 +398,7 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
                         if last:
                             h_fine = h - elapsed
                         if inductive and not first_sub:
-                            etd_coefficients(aux_dummy[c, X_DECAY], h_fine, stages, etd[c])
+                            etd_coefficients(aux_dummy[c, X_DECAY], h_fine, etd[c])
                         t_start = t0[i] + step * h + elapsed
                         for st in range(1, stages):
                             code = _stage(i, c, st, h_fine, t_start, y, y_stage, k,
@@ -381,7 +406,8 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
                                           speed, rk_a, rk_c, command, road_z, road_slope, etd,
                                           history)  # fmt: skip
                             code_now[c] = max(code_now[c], code)
-                        finite = _combine(i, c, h_fine, y, k, rk_b, ap, etd, history) and finite
+                        static = _static_load(veh[i]) * (road_z[c] - z_start[c])
+                        finite = _combine(i, c, h_fine, y, k, rk_b, ap, etd, static) and finite
                         stats[i, S_FINE_STEPS] += 1
                         if last:
                             break
@@ -390,10 +416,11 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
                         code = _stage(i, c, 0, h, t_start + h_fine, y, y_stage, k, aux_dummy[c],
                                       veh, kind, ap, road, spacing, distance0, speed, rk_a, rk_c,
                                       command, road_z, road_slope, etd, history)  # fmt: skip
+                        z_start[c] = road_z[c]
                         code_now[c] = max(code_now[c], code)
                         depth = _solid_depth(veh[i], aux_dummy[c, X_S])
                         stats[i, S_SOLID_MAX] = max(stats[i, S_SOLID_MAX], depth)
-                        n_left = _substeps(veh[i], y[i], aux_dummy[c], road_z[c],
+                        n_left = _substeps(veh[i], width, y[i], aux_dummy[c], road_z[c],
                                            speed[i] * road_slope[c], h - elapsed,
                                            speed[i] / spacing)  # fmt: skip
                     stats[i, S_FINE_STEPS] -= 1  # count the sub-steps beyond one
@@ -437,7 +464,7 @@ def _accumulate(stats, veh, aux, a_w, h):
     stats[S_AS2] += aux[X_AS] * aux[X_AS] * h
     stats[S_S2] += s * s * h
     stats[S_SMAX] = max(stats[S_SMAX], abs(s))
-    dynamic = aux[X_FT] - (veh[V_MS] + veh[V_MU]) * veh[V_G]
+    dynamic = aux[X_FT] - _static_load(veh)
     stats[S_DF2] += dynamic * dynamic * h
     if aux[X_FT] <= 0.0:
         stats[S_LIFTOFF] += h

@@ -39,6 +39,12 @@ MAX_SIMULATE_DURATION_S = 3600.0
 #: MAX_ROAD_BATCH_BYTES; at the defaults, 30 s at 20 m/s, the same batch stores 133 MiB).
 MAX_EPISODE_DURATION_S = 600.0
 
+#: Shortest environment episode (s), as the shortest ``simulate`` run: W_k's 0.4 Hz
+#: high-pass needs seconds to settle, so a shorter episode's comfort metric measures the
+#: start, and its energy ledger, relative to a small throughput, is dominated by the start
+#: from rest (1e-4 on class F over 10 ms).
+MIN_EPISODE_DURATION_S = 1.0
+
 #: Coarsest physics step (s). The simulator feeds the W_k filter one body-acceleration sample
 #: per physics step, and ``metrics.iso2631.wk_discrete`` refuses sample rates below 400 Hz:
 #: its zero-order-hold discretisation departs from the analog W_k about as (f / fs)^2, by

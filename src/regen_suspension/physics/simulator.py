@@ -20,7 +20,7 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike
-from pydantic import Field, model_validator
+from pydantic import Field, field_validator, model_validator
 
 from ..config import FrozenModel
 from ..metrics.iso2631 import wk_discrete
@@ -87,7 +87,22 @@ class SimulationConfig(FrozenModel):
 
     physics_step_s: float = Field(1e-3, gt=0, description="integrator step (s)")
     control_interval_s: float = Field(1e-2, gt=0, description="command hold time (s)")
-    integrator: Literal["rk4", "heun", "euler"] = "rk4"
+    integrator: Literal["rk4"] = Field(
+        "rk4",
+        description="classical RK4 (Euler and Heun are not offered: their stability regions "
+        "miss the imaginary axis, so every lightly damped oscillation of the car grows)",
+    )
+
+    @field_validator("integrator", mode="before")
+    @classmethod
+    def _offered(cls, value):
+        if value in ("euler", "heun"):
+            raise ValueError(
+                f"integrator {value!r} is not offered: its stability region misses the "
+                "imaginary axis, so every lightly damped oscillation of the car grows (the "
+                "fuzzer found ledger errors of 1e6 with Euler and 5e-3 with Heun); use 'rk4'"
+            )
+        return value
 
     @model_validator(mode="after")
     def _whole_substeps(self) -> SimulationConfig:
