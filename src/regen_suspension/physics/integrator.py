@@ -100,9 +100,11 @@ OSCILLATION_STEP = 0.25
 CONTACT_OSCILLATION_STEP = 0.07
 DAMPING_STEP = 0.5
 #: The most road samples a (sub-)step may pass: the road's interpolant between samples
-#: carries content near the sample rate, which RK4 integrates accurately only below that
-#: (at 40 m/s, 1.1 samples per 1 ms step leave a ledger error of 2e-4 on class C).
-ROAD_SAMPLES_PER_STEP = 1.0
+#: carries content near the sample rate, which RK4 integrates accurately only below that.
+#: At 1 ms on class C the ledger error was 2e-4 at 40 m/s (1.1 samples per step) and peaked
+#: at 1.1e-4 near 33 m/s (0.93 samples per step, where the errors of successive steps stop
+#: cancelling); at most 0.75 samples per sub-step it stays below 1e-5 from 10 to 50 m/s.
+ROAD_SAMPLES_PER_STEP = 0.75
 #: Sub-steps of a physics step in which the tyre or a stop makes or breaks contact.
 KINK_SUBSTEPS = 32
 #: The largest share of the absorber's switching band (smoothed Coulomb friction) that a
