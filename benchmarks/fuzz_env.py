@@ -62,8 +62,8 @@ EPISODE_BANDS_S = (0.1, 1.0, 10.0, math.inf)
 FINDINGS_LISTED = 100  # findings of each kind the campaign lists (ledger: its worst)
 
 #: cost bounds of one case: env steps, and physics sub-steps summed over columns
-CASE_BUDGET = {"env_steps": 100_000, "physics_steps": 1.5e6}
-LONG_CASE_BUDGET = {"env_steps": 400_000, "physics_steps": 4e6}
+CASE_BUDGET = {"env_steps": 40_000, "physics_steps": 6e5}
+LONG_CASE_BUDGET = {"env_steps": 150_000, "physics_steps": 1.5e6}
 #: road length summed over a case's columns (m): 2000 km is ~460 MB of stored road
 MAX_ROAD_KM = 2000.0
 
@@ -85,8 +85,10 @@ def draw_simulation(rng: np.random.Generator) -> dict[str, Any]:
     integrator = str(rng.choice(["rk4", "heun", "euler"], p=[0.6, 0.25, 0.15]))
     u = rng.uniform()
     if u < 0.85:
+        # steps above ~1.2 ms are refused by the simulator's stiffness guard (the solid end
+        # stops): drawn rarely, to keep probing the refusal
         steps = (1e-3, 5e-4, 2.5e-3, 2e-3, 2.5e-4, 1e-4)
-        step = float(rng.choice(steps, p=[0.4, 0.15, 0.15, 0.1, 0.1, 0.1]))
+        step = float(rng.choice(steps, p=[0.45, 0.2, 0.03, 0.02, 0.15, 0.15]))
     elif u < 0.9:
         step = 1e-5
     else:
@@ -342,10 +344,14 @@ class CaseRun:
                 self.result["findings"].append(record)
 
     def run(
-        self, max_env_steps: int | None = None, max_vector_steps: int | None = None
+        self,
+        max_env_steps: int | None = None,
+        max_vector_steps: int | None = None,
+        autoreset: str | None = None,
     ) -> dict[str, Any]:
         """Run the case (``max_env_steps``: at most as many vector steps as reach it, for the
-        campaign's last case; ``max_vector_steps``: a replay of a shortened case)."""
+        campaign's last case; ``max_vector_steps``: a replay of a shortened case;
+        ``autoreset``: this mode instead of the drawn one)."""
         start = time.perf_counter()
         try:
             config = QuarterCarEnvConfig.model_validate(self.config_dict)
@@ -358,6 +364,7 @@ class CaseRun:
         if max_vector_steps is not None:
             steps = min(steps, max_vector_steps)
         mode = AutoresetMode.NEXT_STEP if self.rng.uniform() < 0.8 else AutoresetMode.SAME_STEP
+        mode = mode if autoreset is None else AutoresetMode(autoreset)
         env_seed = int(self.rng.integers(0, 2**31 - 1))
         policies = Policies(self.rng, columns, config.simulation.control_interval_s, steps)
         self.result.update(
@@ -378,7 +385,7 @@ class CaseRun:
             self.finding("exception", _exception(error), step=-1)
             return self.result
         try:
-            obs, _ = venv.reset(seed=env_seed)
+            obs, infos = venv.reset(seed=env_seed)
         except Exception as error:
             self.finding("exception", _exception(error), step=-1)
             return self.result
@@ -388,15 +395,19 @@ class CaseRun:
         self.result["setup_s"] = time.perf_counter() - start
         start = time.perf_counter()
         try:
-            self._steps(venv, policies, steps)
+            self._steps(venv, policies, steps, infos)
         finally:
             self.result["stepping_s"] = time.perf_counter() - start
         return self.result
 
-    def _steps(self, venv: QuarterCarRSAVectorEnv, policies: Policies, steps: int) -> None:
+    def _steps(self, venv: QuarterCarRSAVectorEnv, policies: Policies, steps: int, infos):
         n = venv.num_envs
         names = np.array(policies.names())
         episode_of = np.zeros(n, dtype=np.int64)
+        # each column's episode (road class, speed), from the reset infos: with SAME_STEP the
+        # task holds the next episode's by the time the ending step returns
+        self._class = np.array(infos["road_class"], dtype=object)
+        self._speed = np.array(infos["speed_m_s"], dtype=np.float64)
         same_step = venv.autoreset_mode == AutoresetMode.SAME_STEP
         sim = venv.task.sim
         for step in range(steps):
@@ -421,8 +432,12 @@ class CaseRun:
                 end = infos["final_info"] if same_step else infos
                 # NEXT_STEP: the ended columns restart at the next step, their sums intact now
                 sums = None if same_step else sim.sums()
-                self._episode_ends(venv, end, done, sums, episode_of, names, step)
+                self._episode_ends(end, done, sums, episode_of, names, step)
                 episode_of[done] += 1
+            if "road_class" in infos:  # columns that restarted in this step
+                started = infos["_road_class"]
+                self._class[started] = infos["road_class"][started]
+                self._speed[started] = infos["speed_m_s"][started]
         self._partial_episodes(venv, names, steps)
 
     def _finite(self, obs, reward, infos, step) -> bool:
@@ -436,7 +451,7 @@ class CaseRun:
             self.finding("non-finite", label, column=cols[0], step=step, columns=cols[:20])
         return not problems
 
-    def _episode_ends(self, venv, end, done, sums, episode_of, names, step) -> None:
+    def _episode_ends(self, end, done, sums, episode_of, names, step) -> None:
         metrics = end["episode_metrics"]
         cols = np.flatnonzero(done)
         ledger = metrics["energy_balance_error"][cols]
@@ -455,22 +470,25 @@ class CaseRun:
         if sums is not None:
             self.result["substeps_added"] += float(sums.substeps_added[cols].sum())
         failed = end.get("_failure", np.zeros(len(done), bool))
-        task = venv.task
         for k, col in enumerate(cols.tolist()):
+            speed = float(self._speed[col])
             record = (
-                task.road_class[col],
-                speed_band(float(task.sim.speed[col])),
+                self._class[col],
+                speed_band(speed),
                 float(ledger[k]),
                 float(penetration[k]),
                 col,
                 int(episode_of[col]),
                 step,
                 str(names[col]),
-                float(task.sim.speed[col]),
+                speed,
             )
             self.result["episodes"].append(record)
             if failed[col]:
-                self.result["failures"].append({"reason": end["failure"][col], **self._at(record)})
+                reason = end["failure"][col]
+                self.result["failures"].append({"reason": reason, **self._at(record)})
+                if "non-finite" in reason:  # caught by the simulator, but a non-finite state
+                    self.finding("non-finite state", reason, **self._at(record))
             if not ledger[k] <= self.tol:
                 self.finding(
                     "ledger", f"energy_balance_error = {ledger[k]:.6g} > {self.tol:g}",
@@ -620,8 +638,9 @@ def merge(state: dict, case: CaseRun) -> None:
         failures = state["failures"]
         failures["count"] += 1
         _count(failures["by_reason"], _reason(failure["reason"]))
-        if len(failures["examples"]) < 20:
-            failures["examples"].append(failure)
+        reason = _reason(failure["reason"])
+        if sum(_reason(f["reason"]) == reason for f in failures["examples"]) < 5:
+            failures["examples"].append(failure)  # the first five of each reason
             referenced = True
     if result["partial"]:
         ledger, col, steps = result["partial"]
@@ -658,12 +677,17 @@ def _merge_numerics(state: dict, config: dict, episodes: list, tol: float) -> No
     if not episodes:
         return
     ledger = np.array([e[2] for e in episodes])
+    penetration = np.array([e[3] for e in episodes])  # NaN in SAME_STEP cases
     cell = state["ledger_by_numerics"].setdefault(
-        numerics_group(config), {"episodes": 0, "violations": 0, "worst_ledger": 0.0}
+        numerics_group(config),
+        {"episodes": 0, "violations": 0, "worst_ledger": 0.0, "worst_penetration_m": 0.0},
     )
     cell["episodes"] += len(episodes)
     cell["violations"] += int(np.sum(~(ledger <= tol)))
     cell["worst_ledger"] = max(cell["worst_ledger"], float(np.nanmax(ledger)))
+    if np.isfinite(penetration).any():
+        worst = float(np.nanmax(penetration))
+        cell["worst_penetration_m"] = max(cell["worst_penetration_m"], worst)
 
 
 def finding_group(config: dict, finding: dict) -> str:

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from regen_suspension import __version__
+from regen_suspension.envs.env import QuarterCarRSAEnv
 from regen_suspension.envs.vector_env import QuarterCarRSAVectorEnv
 
 SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "fuzz_env.py"
@@ -147,3 +148,30 @@ def test_drawn_configs_are_valid_and_span_the_envelope():
     assert speeds.min() == 1.0 and speeds.max() == 50.0
     assert {cls for c in configs for cls in c["road_classes"]} == set("ABCDEFGH")
     assert {c["simulation"]["integrator"] for c in configs} == {"rk4", "heun", "euler"}
+
+
+@pytest.mark.parametrize("mode", ["NextStep", "SameStep"])
+def test_each_episode_is_credited_to_its_own_road_class_and_speed(mode):
+    """The (class, speed) the fuzzer files an episode under are those the single env seeded
+    like the column draws for that episode (with SAME_STEP the task already holds the next
+    episode's when the ending step returns)."""
+    case = fuzz.CaseRun(SEED, 0, fuzz.short_circuit_dampings(), fuzz.LEDGER_TOLERANCE)
+    interval = case.config_dict["simulation"]["control_interval_s"]
+    case.config_dict = {
+        **case.config_dict,
+        "road_classes": list("ABCDEFGH"),
+        "speed_range_m_s": [1.0, 50.0],
+        "episode_duration_s": 2 * interval,
+        "termination": {"on_end_stop_hit": False},
+    }
+    result = case.run(max_vector_steps=30, autoreset=mode)
+    for column in (0, 1):
+        filed = [(r[0], r[8]) for r in result["episodes"] if r[4] == column]
+        assert len(filed) >= 8
+        env = QuarterCarRSAEnv(case.config_dict)
+        _, info = env.reset(seed=result["env_seed"] + column)
+        for road_class, speed in filed:
+            assert (road_class, speed) == (info["road_class"], info["speed_m_s"])
+            env.step(np.zeros(1, np.float32))
+            env.step(np.zeros(1, np.float32))  # the episode's two steps
+            _, info = env.reset()  # the streams go on, as at an autoreset
