@@ -47,7 +47,8 @@ from regen_suspension.envs.vector_env import QuarterCarRSAVectorEnv
 from regen_suspension.physics.road import ISO_CLASSES
 from regen_suspension.provenance import dumps, provenance, write_atomic
 
-FORMAT = 1
+FORMAT = 2
+FUZZER_SHA256 = hashlib.sha256(Path(__file__).read_bytes()).hexdigest()  # of this script
 LEDGER_TOLERANCE = 1e-4
 SPEED_RANGE_M_S = (1.0, 50.0)
 SPEED_BANDS_M_S = (1.0, 5.0, 10.0, 20.0, 30.0, 40.0, 50.0)
@@ -482,6 +483,7 @@ class CaseRun:
                 step,
                 str(names[col]),
                 speed,
+                float(end["episode_time_s"][col]),  # a failed car's clock stopped with it
             )
             self.result["episodes"].append(record)
             if failed[col]:
@@ -496,10 +498,11 @@ class CaseRun:
                 )  # fmt: skip
 
     def _at(self, record) -> dict[str, Any]:
-        road_class, _, _, _, col, episode, step, policy, speed = record
+        road_class, _, _, _, col, episode, step, policy, speed, time_s = record
         return self.where(
-            col, step, episode=episode, road_class=road_class, speed_m_s=speed, policy=policy
-        )
+            col, step, episode=episode, road_class=road_class, speed_m_s=speed, policy=policy,
+            episode_time_s=time_s,
+        )  # fmt: skip
 
     def _partial_episodes(self, venv, names, steps) -> None:
         """The running episodes at the end of the case: their metrics so far (informative;
@@ -663,31 +666,43 @@ def merge(state: dict, case: CaseRun) -> None:
     state["next_case"] = case.case + 1
 
 
-def numerics_group(config: dict) -> str:
-    """Integrator, physics-step band and episode-length band of a config."""
+def length_band(duration_s: float) -> str:
+    return next(f"< {t:g} s" for t in EPISODE_BANDS_S if duration_s < t)
+
+
+def numerics_group(config: dict, duration_s: float) -> str:
+    """Integrator, physics-step band and the band of an episode's actual length (an early
+    termination makes it shorter than the config's)."""
     sim = config["simulation"]
     step = next(b for t, b in STEP_BANDS if sim["physics_step_s"] <= t)
-    duration = config["episode_duration_s"]
-    length = next(f"< {t:g} s" for t in EPISODE_BANDS_S if duration < t)
-    return f"{sim['integrator']} | step {step} | episode {length}"
+    return f"{sim['integrator']} | step {step} | episode {length_band(duration_s)}"
+
+
+def length_bands(episodes: list) -> np.ndarray:
+    """Each episode's length band as an index into EPISODE_BANDS_S."""
+    return np.searchsorted(EPISODE_BANDS_S, [e[9] for e in episodes], side="right")
 
 
 def _merge_numerics(state: dict, config: dict, episodes: list, tol: float) -> None:
-    """Episodes, ledger violations and the worst ledger per numerics group."""
+    """Episodes, ledger violations, the worst ledger and penetration per numerics group."""
     if not episodes:
         return
     ledger = np.array([e[2] for e in episodes])
     penetration = np.array([e[3] for e in episodes])  # NaN in SAME_STEP cases
-    cell = state["ledger_by_numerics"].setdefault(
-        numerics_group(config),
-        {"episodes": 0, "violations": 0, "worst_ledger": 0.0, "worst_penetration_m": 0.0},
-    )
-    cell["episodes"] += len(episodes)
-    cell["violations"] += int(np.sum(~(ledger <= tol)))
-    cell["worst_ledger"] = max(cell["worst_ledger"], float(np.nanmax(ledger)))
-    if np.isfinite(penetration).any():
-        worst = float(np.nanmax(penetration))
-        cell["worst_penetration_m"] = max(cell["worst_penetration_m"], worst)
+    bands = length_bands(episodes)
+    for band in np.unique(bands):
+        rows = bands == band
+        duration = episodes[int(np.flatnonzero(rows)[0])][9]
+        cell = state["ledger_by_numerics"].setdefault(
+            numerics_group(config, duration),
+            {"episodes": 0, "violations": 0, "worst_ledger": 0.0, "worst_penetration_m": 0.0},
+        )
+        cell["episodes"] += int(rows.sum())
+        cell["violations"] += int(np.sum(~(ledger[rows] <= tol)))
+        cell["worst_ledger"] = max(cell["worst_ledger"], float(np.nanmax(ledger[rows])))
+        if np.isfinite(penetration[rows]).any():
+            worst = float(np.nanmax(penetration[rows]))
+            cell["worst_penetration_m"] = max(cell["worst_penetration_m"], worst)
 
 
 def finding_group(config: dict, finding: dict) -> str:
@@ -696,7 +711,8 @@ def finding_group(config: dict, finding: dict) -> str:
     if finding["kind"] == "exception":
         return "exception " + finding["message"].split(":")[0]
     return (
-        f"{finding['kind']} | {numerics_group(config)} | {config['rsa_preset']} | class "
+        f"{finding['kind']} | {numerics_group(config, finding.get('episode_time_s', 0.0))} | "
+        f"{config['rsa_preset']} | class "
         f"{finding.get('road_class', '?')}"
     )
 
@@ -783,7 +799,7 @@ def summary(state: dict, args: dict) -> dict[str, Any]:
     t = state["time_s"]
     out = {
         "provenance": provenance(args),
-        "fuzzer_sha256": hashlib.sha256(Path(__file__).read_bytes()).hexdigest(),
+        "fuzzer_sha256": FUZZER_SHA256,
         **state,
         "findings_count": sum(state["finding_counts"].values()),
         "throughput_env_steps_per_s": {

@@ -168,6 +168,8 @@ def test_each_episode_is_credited_to_its_own_road_class_and_speed(mode):
     for column in (0, 1):
         filed = [(r[0], r[8]) for r in result["episodes"] if r[4] == column]
         assert len(filed) >= 8
+        lengths = [r[9] for r in result["episodes"] if r[4] == column]
+        assert lengths == pytest.approx([2 * interval] * len(filed), rel=1e-12)
         env = QuarterCarRSAEnv(case.config_dict)
         _, info = env.reset(seed=result["env_seed"] + column)
         for road_class, speed in filed:
