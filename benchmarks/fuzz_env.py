@@ -47,7 +47,7 @@ from regen_suspension.envs.vector_env import QuarterCarRSAVectorEnv
 from regen_suspension.physics.road import ISO_CLASSES
 from regen_suspension.provenance import dumps, provenance, write_atomic
 
-FORMAT = 2
+FORMAT = 3
 FUZZER_SHA256 = hashlib.sha256(Path(__file__).read_bytes()).hexdigest()  # of this script
 LEDGER_TOLERANCE = 1e-4
 SPEED_RANGE_M_S = (1.0, 50.0)
@@ -484,6 +484,7 @@ class CaseRun:
                 str(names[col]),
                 speed,
                 float(end["episode_time_s"][col]),  # a failed car's clock stopped with it
+                bool(failed[col]),
             )
             self.result["episodes"].append(record)
             if failed[col]:
@@ -498,7 +499,7 @@ class CaseRun:
                 )  # fmt: skip
 
     def _at(self, record) -> dict[str, Any]:
-        road_class, _, _, _, col, episode, step, policy, speed, time_s = record
+        road_class, _, _, _, col, episode, step, policy, speed, time_s, _ = record
         return self.where(
             col, step, episode=episode, road_class=road_class, speed_m_s=speed, policy=policy,
             episode_time_s=time_s,
@@ -684,7 +685,8 @@ def length_bands(episodes: list) -> np.ndarray:
 
 
 def _merge_numerics(state: dict, config: dict, episodes: list, tol: float) -> None:
-    """Episodes, ledger violations, the worst ledger and penetration per numerics group."""
+    """Per numerics group: episodes, ledger violations, the worst ledger and penetration,
+    penetrations beyond issue #7's 5 mm, and failed cars."""
     if not episodes:
         return
     ledger = np.array([e[2] for e in episodes])
@@ -695,10 +697,13 @@ def _merge_numerics(state: dict, config: dict, episodes: list, tol: float) -> No
         duration = episodes[int(np.flatnonzero(rows)[0])][9]
         cell = state["ledger_by_numerics"].setdefault(
             numerics_group(config, duration),
-            {"episodes": 0, "violations": 0, "worst_ledger": 0.0, "worst_penetration_m": 0.0},
-        )
+            {"episodes": 0, "violations": 0, "worst_ledger": 0.0, "worst_penetration_m": 0.0,
+             "penetrations_over_5_mm": 0, "failures": 0},
+        )  # fmt: skip
         cell["episodes"] += int(rows.sum())
         cell["violations"] += int(np.sum(~(ledger[rows] <= tol)))
+        cell["penetrations_over_5_mm"] += int(np.sum(penetration[rows] > PENETRATION_LIMIT_M))
+        cell["failures"] += sum(episodes[i][10] for i in np.flatnonzero(rows))
         cell["worst_ledger"] = max(cell["worst_ledger"], float(np.nanmax(ledger[rows])))
         if np.isfinite(penetration[rows]).any():
             worst = float(np.nanmax(penetration[rows]))

@@ -86,3 +86,48 @@ def test_rk4_one_step_episode_closes_the_ledger():
     # fuzzer: seed 0 case 2 (rk4 1 ms, 2 ms hold, 4 ms episodes, class A/D): up to 2.6e-2
     config = {"episode_duration_s": 0.01}
     assert episode_ledger(config, seed=3) <= LEDGER_TOLERANCE  # measured 6.5e-4
+
+
+@pytest.mark.xfail(
+    strict=True,
+    raises=AssertionError,
+    reason="explicit Euler at the default 1 ms step on a class F/H road at 38.5 m/s, open "
+    "circuit: the first episode ends with the stroke leaving the mechanism (ledger 84), the "
+    "second with a non-finite state at 0.196 s (caught by the simulator, but a non-finite "
+    "state of an accepted config)",
+)
+def test_euler_on_a_rough_road_keeps_a_finite_state():
+    # fuzzer: seed 0 case 107 column 52 (env seed 617501360 + 52), episode 1
+    config = {
+        "road_classes": ["F", "H"],
+        "speed_range_m_s": [38.5381207739548, 38.5381207739548],
+        "episode_duration_s": 1.265,
+        "simulation": {"control_interval_s": 0.005, "integrator": "euler"},
+        "action": {"max_damping_n_s_per_m": 2353.0573738461944},
+    }
+    env = QuarterCarRSAEnv(config)
+    env.reset(seed=934871735)
+    failures = []
+    for _ in range(2):  # episode 0, then episode 1 on the continued streams (an autoreset)
+        done = False
+        while not done:
+            _, _, terminated, truncated, info = env.step(np.array([-1.0], np.float32))
+            done = terminated or truncated
+        failures.append(info.get("failure", ""))
+        env.reset()
+    assert not any("non-finite" in reason for reason in failures), failures
+
+
+@pytest.mark.xfail(
+    strict=True,
+    raises=AssertionError,
+    reason="RK4 at the default 1 ms step over a 10 s episode: the ledger error rises ~300x "
+    "when the road's sample period (35.3 mm / speed) approaches the physics step, 32-34 m/s "
+    "at 1 ms (class C, 32 envs: max 6e-4 at 33 m/s, 1e-5 at 28 and 36 m/s; at 0.5 ms the same "
+    "road gives 9e-7). Of the fuzzer's rk4 violations in episodes of 1 s or more, every one "
+    "above 2e-4 lies at 32-38 m/s (classes A, C, D, G, H)",
+)
+def test_rk4_ledger_where_road_samples_meet_physics_steps():
+    # fuzzer: seed 0 case 137 (class C, 33.7 m/s, 10.8 s, bang-bang): 3.0e-4
+    config = {"road_classes": ["C"], "speed_range_m_s": [33.0, 33.0], "episode_duration_s": 10.0}
+    assert episode_ledger(config, seed=7) <= LEDGER_TOLERANCE  # measured 4.1e-4

@@ -59,6 +59,9 @@ def test_a_campaign_counts_every_step_and_episode(straight):
     assert summary["complete"] and summary["next_case"] == len(lines)
     assert sum(summary["episodes_by_class"].values()) == summary["episodes_checked"]
     assert sum(c["episodes"] for c in summary["bands"].values()) == summary["episodes_checked"]
+    numerics = summary["ledger_by_numerics"].values()
+    assert sum(c["episodes"] for c in numerics) == summary["episodes_checked"]
+    assert sum(c["failures"] for c in numerics) == summary["failures"]["count"]
     assert summary["provenance"]["version"] == __version__
     assert summary["throughput_env_steps_per_s"]["stepping"] > 0
 
