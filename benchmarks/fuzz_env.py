@@ -44,6 +44,7 @@ from pydantic import ValidationError
 from regen_suspension.envs import spec
 from regen_suspension.envs.spec import QuarterCarEnvConfig
 from regen_suspension.envs.vector_env import QuarterCarRSAVectorEnv
+from regen_suspension.physics import limits
 from regen_suspension.physics.road import ISO_CLASSES
 from regen_suspension.provenance import dumps, provenance, write_atomic
 
@@ -83,7 +84,8 @@ def edge_or(rng: np.random.Generator, low: float, high: float, p_edge: float, lo
 
 def draw_simulation(rng: np.random.Generator) -> dict[str, Any]:
     """Integrator, physics step (s) and control interval (a whole number of steps)."""
-    integrator = str(rng.choice(["rk4", "heun", "euler"], p=[0.6, 0.25, 0.15]))
+    # only RK4 is offered; Euler and Heun are drawn rarely, to keep probing their refusal
+    integrator = str(rng.choice(["rk4", "heun", "euler"], p=[0.94, 0.03, 0.03]))
     u = rng.uniform()
     if u < 0.85:
         # steps above ~1.2 ms are refused by the simulator's stiffness guard (the solid end
@@ -176,7 +178,12 @@ def draw_config(
     length = str(rng.choice(["short", "medium", "long"], p=[0.45, 0.4, 0.15]))
     low, high = {"short": (1, 100), "medium": (100, 1000), "long": (1000, 6000)}[length]
     steps = round(log_uniform(rng, low, high))
-    steps = max(1, min(steps, int(600.0 / interval + 1e-9)))
+    # episodes of 1 s to 10 min (limits.MIN/MAX_EPISODE_DURATION_S); a shorter one is drawn
+    # rarely, to keep probing its refusal
+    shortest = (
+        1 if rng.uniform() < 0.03 else math.ceil(limits.MIN_EPISODE_DURATION_S / interval - 1e-9)
+    )
+    steps = max(shortest, min(steps, int(limits.MAX_EPISODE_DURATION_S / interval + 1e-9)))
     classes = sorted(set(rng.choice(list(ISO_CLASSES), int(rng.integers(1, 4)))))
     config = {
         "rsa_preset": preset,

@@ -11,14 +11,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from pydantic import ValidationError
 
 from regen_suspension import __version__
 from regen_suspension.envs.env import QuarterCarRSAEnv
 from regen_suspension.envs.vector_env import QuarterCarRSAVectorEnv
 
 SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "fuzz_env.py"
-STEPS = 20_000
-SEED = 29  # four cases in 20k steps, three with episodes ending
+STEPS = 60_000
+SEED = 29
 
 
 def _load():
@@ -97,7 +98,7 @@ def test_replay_reproduces_the_worst_episode(straight):
 
 
 def test_every_ledger_above_the_tolerance_is_a_finding(tmp_path):
-    summary = run(tmp_path, "strict", steps=3_000, tol=0.0)
+    summary = run(tmp_path, "strict", steps=30_000, tol=0.0)
     assert summary["episodes_checked"] > 0
     assert summary["finding_counts"]["ledger"] == summary["episodes_checked"]
     violations = sum(c["ledger_violations"] for c in summary["bands"].values())
@@ -145,8 +146,17 @@ def test_drawn_configs_are_valid_and_span_the_envelope():
     short_circuit = fuzz.short_circuit_dampings()
     rng = np.random.default_rng(0)
     configs = [fuzz.draw_config(rng, short_circuit)[0] for _ in range(300)]
+    refused = 0
     for config in configs:
-        fuzz.QuarterCarEnvConfig.model_validate(config)  # raises if the fuzzer drew wrong
+        offered = (config["simulation"]["integrator"] == "rk4"
+                   and config["episode_duration_s"] >= fuzz.limits.MIN_EPISODE_DURATION_S)  # fmt: skip
+        if offered:
+            fuzz.QuarterCarEnvConfig.model_validate(config)  # raises if the fuzzer drew wrong
+        else:  # drawn rarely on purpose, to probe the refusals
+            refused += 1
+            with pytest.raises(ValidationError):
+                fuzz.QuarterCarEnvConfig.model_validate(config)
+    assert 0 < refused < 60
     speeds = np.array([c["speed_range_m_s"] for c in configs])
     assert speeds.min() == 1.0 and speeds.max() == 50.0
     assert {cls for c in configs for cls in c["road_classes"]} == set("ABCDEFGH")
@@ -159,24 +169,25 @@ def test_each_episode_is_credited_to_its_own_road_class_and_speed(mode):
     like the column draws for that episode (with SAME_STEP the task already holds the next
     episode's when the ending step returns)."""
     case = fuzz.CaseRun(SEED, 0, fuzz.short_circuit_dampings(), fuzz.LEDGER_TOLERANCE)
-    interval = case.config_dict["simulation"]["control_interval_s"]
+    steps = 25  # 1 s episodes (the shortest allowed) of 40 ms steps
     case.config_dict = {
         **case.config_dict,
         "road_classes": list("ABCDEFGH"),
         "speed_range_m_s": [1.0, 50.0],
-        "episode_duration_s": 2 * interval,
+        "episode_duration_s": 1.0,
+        "simulation": {"physics_step_s": 1e-3, "control_interval_s": 0.04},
         "termination": {"on_end_stop_hit": False},
     }
-    result = case.run(max_vector_steps=30, autoreset=mode)
+    result = case.run(max_vector_steps=4 * steps + (mode == "NextStep") * 4, autoreset=mode)
     for column in (0, 1):
         filed = [(r[0], r[8]) for r in result["episodes"] if r[4] == column]
-        assert len(filed) >= 8
+        assert len(filed) >= 4
         lengths = [r[9] for r in result["episodes"] if r[4] == column]
-        assert lengths == pytest.approx([2 * interval] * len(filed), rel=1e-12)
+        assert lengths == pytest.approx([1.0] * len(filed), rel=1e-12)
         env = QuarterCarRSAEnv(case.config_dict)
         _, info = env.reset(seed=result["env_seed"] + column)
         for road_class, speed in filed:
             assert (road_class, speed) == (info["road_class"], info["speed_m_s"])
-            env.step(np.zeros(1, np.float32))
-            env.step(np.zeros(1, np.float32))  # the episode's two steps
+            for _ in range(steps):  # the episode's steps
+                env.step(np.zeros(1, np.float32))
             _, info = env.reset()  # the streams go on, as at an autoreset
