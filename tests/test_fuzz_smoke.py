@@ -148,8 +148,9 @@ def test_drawn_configs_are_valid_and_span_the_envelope():
     configs = [fuzz.draw_config(rng, short_circuit)[0] for _ in range(300)]
     refused = 0
     for config in configs:
-        offered = (config["simulation"]["integrator"] == "rk4"
-                   and config["episode_duration_s"] >= fuzz.limits.MIN_EPISODE_DURATION_S)  # fmt: skip
+        shortest = fuzz.limits.MIN_EPISODE_DURATION_S
+        rk4 = config["simulation"]["integrator"] == "rk4"
+        offered = rk4 and config["episode_duration_s"] >= shortest
         if offered:
             fuzz.QuarterCarEnvConfig.model_validate(config)  # raises if the fuzzer drew wrong
         else:  # drawn rarely on purpose, to probe the refusals
