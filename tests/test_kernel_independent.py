@@ -20,9 +20,6 @@ from regen_suspension.physics.dynamics import port_batch, rhs_batch
 from regen_suspension.physics.integrator import etd_coefficients, phi_functions
 from regen_suspension.physics.presets import vehicle_scale_rsa
 from regen_suspension.physics.quarter_car import (
-    V_G,
-    V_MS,
-    V_MU,
     QuarterCar,
     car_kernel_parameters,
     stop_elastic,
@@ -140,8 +137,7 @@ def _reference_rhs(car, installation, absorber, y, z_road, zd_road, load):
     return {
         "body acceleration": (L.VS, a_s),
         "wheel acceleration": (L.VU, a_u),
-        # the static load's share, exact in the integrator, is not in the right-hand side
-        "dynamic road power": (L.E_ROAD, (f_tyre - car.static_tire_load_n) * zd_road),
+        "road power": (L.E_ROAD, f_tyre * zd_road),
         "tyre damping": (
             L.E_TYRE,
             f_tyre * rate - car.tire_stiffness_n_per_m * np.maximum(compression, 0) * rate,
@@ -238,8 +234,8 @@ def test_rsa_car_at_a_fixed_load_matches_its_exact_linearized_response():
 def _reference_run(sim, command, t_end):
     """Integrate the compiled right-hand side of car 0 with scipy's DOP853 (tight
     tolerances, its own step control) from the simulator's initial state. The armature's
-    di/dt = N - λ i, the load's power (the armature's less the magnetic) and the static load's
-    share of the road's power (which the kernel adds exactly) are rebuilt here."""
+    di/dt = N - λ i and the load's power (the armature's less the magnetic) are rebuilt from
+    the right-hand side's outputs."""
     veh, kind, params = sim.veh[:1], sim.kind, sim.absorber_params
     road, spacing, speed = sim.road[0], sim.spacing, sim.speed[0]
     inductance = sim.absorber.generator.inductance_h
@@ -250,7 +246,6 @@ def _reference_run(sim, command, t_end):
         dy, aux, _ = rhs_batch(y[None, :], veh, kind, params, cmd, np.array([z]),
                                np.array([speed * slope]))  # fmt: skip
         dy = dy[0]
-        dy[L.E_ROAD] += (sim.veh[0, V_MS] + sim.veh[0, V_MU]) * sim.veh[0, V_G] * speed * slope
         if inductance > 0:
             dy[L.CURRENT] -= aux[0, L.X_DECAY] * y[L.CURRENT]
             dy[L.E_HARVESTED] -= inductance * y[L.CURRENT] * dy[L.CURRENT]

@@ -184,10 +184,7 @@ def car_rhs(y, veh, kind, ap, command, z_road, zd_road, dy, aux):
     dy[VS] = a_s
     dy[VU] = a_u
     dy[CURRENT] = forcing  # the integrator adds the decay -λ i exactly
-    # the road's power less the static load's share, (m_s + m_u) g z_r', which the
-    # integrator adds exactly as its work on the road's rise: the quadrature then integrates
-    # only the dynamic load (at the start from rest, nothing)
-    dy[E_ROAD] = (f_tyre - (m_s + m_u) * g) * zd_road
+    dy[E_ROAD] = f_tyre * zd_road  # the integrator makes the static load's share exact
     dy[E_ROAD_ABS] = abs(f_tyre * zd_road)
     dy[E_TYRE] = f_tyre * compression_rate - tyre_elastic_rate
     dy[E_STOP] = -f_stop * sd - elastic_rate

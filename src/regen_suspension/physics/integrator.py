@@ -287,8 +287,9 @@ def _stage(i, c, st, h, t_start, y, y_stage, k, aux_out, veh, kind, ap, road, sp
 
 @numba.njit(inline="always", **_JIT)
 def _combine(i, c, h, y, k, rk_b, ap, etd, static_work):
-    """Complete car i's step of h (s), adding ``static_work`` (J), the static tyre load's
-    exact work on the road's rise over the step; False if the state is no longer finite."""
+    """Complete car i's step of h (s), adding ``static_work`` (J), the correction that makes
+    the static tyre load's share of the road's work exact; False if the state is no longer
+    finite."""
     n_state = y.shape[1]
     stages = rk_b.shape[0]
     i_old = y[i, CURRENT]
@@ -307,6 +308,15 @@ def _combine(i, c, h, y, k, rk_b, ap, etd, static_work):
         y[i, E_HARVESTED] -= 0.5 * ap[A_IND] * (i_new * i_new - i_old * i_old)
         total += i_new
     return np.isfinite(total)
+
+
+@numba.njit(inline="always", **_JIT)
+def _static_share(veh, in_contact, rise, quadrature):
+    """The correction (J) that replaces the quadrature ``quadrature`` (m) of the static tyre
+    load's share of the road's work by its exact value, the load times the road's ``rise``
+    (m), in a (sub-)step that starts with the tyre in contact (elsewhere its force is zero
+    and the quadrature of its work exact)."""
+    return in_contact * _static_load(veh) * (rise - quadrature)
 
 
 @numba.njit(inline="always", **_JIT)
@@ -344,7 +354,12 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
         harvested_before = np.empty(CHUNK)
         road_z = np.empty(CHUNK)
         road_slope = np.empty(CHUNK)
+        # the static tyre load's share of the road's work, F_s ∫ z_r' dt, is made exact
+        # (F_s Δz_r) in each (sub-)step that starts in contact: its quadrature error, from
+        # the road's sample-scale content, would otherwise dominate a short run from rest
         z_start = np.empty(CHUNK)  # the road under the tyre at the (sub-)step's start
+        z_quadrature = np.empty(CHUNK)  # Σ b_s z_r'(stage s): the quadrature of z_r'
+        in_contact = np.zeros(CHUNK)  # 1.0 if the tyre touches at the (sub-)step's start
         y_start = np.empty((CHUNK, n_state))  # state before the step: restored on failure
         code_now = np.zeros(CHUNK, dtype=np.int64)
         fine = np.ones(CHUNK, dtype=np.int64)
@@ -364,6 +379,8 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
                                      road, spacing, distance0, speed, rk_a, rk_c, command,
                                      road_z, road_slope, etd, history)  # fmt: skip
                 z_start[c] = road_z[c]
+                z_quadrature[c] = rk_b[0] * speed[i] * road_slope[c]
+                in_contact[c] = 1.0 if aux[c, X_FT] > 0.0 else 0.0
                 a_w = filter_step(wk_blocks, wk_b, wk_c, wk_d, wk_state[i], aux[c, X_AS])
                 _accumulate(stats[i], veh[i], aux[c], a_w, h)
                 if record:
@@ -382,12 +399,14 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
                                   veh, kind, ap, road, spacing, distance0, speed, rk_a, rk_c,
                                   command, road_z, road_slope, etd, history)  # fmt: skip
                     code_now[c] = max(code_now[c], code)
+                    z_quadrature[c] += rk_b[st] * speed[i] * road_slope[c]
             for c in range(count):
                 i = first + c
                 if status[i] != 0:
                     continue
                 if fine[c] == 1:
-                    static = _static_load(veh[i]) * (road_z[c] - z_start[c])
+                    static = _static_share(veh[i], in_contact[c], road_z[c] - z_start[c],
+                                           h * z_quadrature[c])  # fmt: skip
                     finite = _combine(i, c, h, y, k, rk_b, ap, etd, static)
                 else:  # sub-steps, one car at a time, each sized from its own start
                     finite = True
@@ -408,7 +427,9 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
                                           speed, rk_a, rk_c, command, road_z, road_slope, etd,
                                           history)  # fmt: skip
                             code_now[c] = max(code_now[c], code)
-                        static = _static_load(veh[i]) * (road_z[c] - z_start[c])
+                            z_quadrature[c] += rk_b[st] * speed[i] * road_slope[c]
+                        static = _static_share(veh[i], in_contact[c], road_z[c] - z_start[c],
+                                               h_fine * z_quadrature[c])  # fmt: skip
                         finite = _combine(i, c, h_fine, y, k, rk_b, ap, etd, static) and finite
                         stats[i, S_FINE_STEPS] += 1
                         if last:
@@ -419,6 +440,8 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
                                       veh, kind, ap, road, spacing, distance0, speed, rk_a, rk_c,
                                       command, road_z, road_slope, etd, history)  # fmt: skip
                         z_start[c] = road_z[c]
+                        z_quadrature[c] = rk_b[0] * speed[i] * road_slope[c]
+                        in_contact[c] = 1.0 if aux_dummy[c, X_FT] > 0.0 else 0.0
                         code_now[c] = max(code_now[c], code)
                         depth = _solid_depth(veh[i], aux_dummy[c, X_S])
                         stats[i, S_SOLID_MAX] = max(stats[i, S_SOLID_MAX], depth)
