@@ -13,14 +13,12 @@ import numba
 import numpy as np
 
 from .absorber import (
-    A_FC,
     A_FOLD,
     A_HALFP,
     A_IND,
     A_JTOT,
     A_REST,
     A_TOGGLE,
-    A_VS,
     A_XMAX,
     A_XMIN,
     RSA_KIND,
@@ -106,12 +104,12 @@ def port(kind, ap, command, x, xd, current):
 @numba.njit(inline="always", **_JIT)
 def velocity_switch_width(kind, ap):
     """The stroke velocity band (m/s) over which the absorber's force switches as the stroke
-    reverses: the RSA's smoothed Coulomb friction, 0 for the hydraulic damper's kink between
-    its rebound and compression slopes, -1 for none. The integrator sub-steps through it."""
+    reverses, for the integrator to sub-step through: 0 for the hydraulic damper's kink
+    between its rebound and compression slopes, -1 for none. The RSA's Coulomb friction is
+    smoothed over 10 mm/s and needs none: sub-stepping through it cost 45 % of the RSA's
+    time and changed no ledger error measurably (classes A-H, 5-40 m/s)."""
     if kind == HYDRAULIC_KIND:
         return 0.0
-    if kind == RSA_KIND and ap[A_FC] > 0.0:
-        return ap[A_VS]
     return -1.0
 
 

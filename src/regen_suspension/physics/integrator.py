@@ -107,9 +107,9 @@ DAMPING_STEP = 0.5
 ROAD_SAMPLES_PER_STEP = 0.75
 #: Sub-steps of a physics step in which the tyre or a stop makes or breaks contact.
 KINK_SUBSTEPS = 32
-#: The largest share of the absorber's switching band (smoothed Coulomb friction) that a
-#: sub-step may cross as the stroke reverses: at a 1 ms step the 20 N friction of the
-#: vehicle preset, switching over 10 mm/s, cost a ledger error of 4e-4 in a 10 ms episode.
+#: The largest share of an absorber's switching band (m/s) that a sub-step may cross as
+#: the stroke reverses (no absorber has a band wider than 0 today: see
+#: ``dynamics.velocity_switch_width``).
 SWITCH_STEP = 0.25
 #: The most sub-steps a physics step may take; a configuration that needs more is refused.
 MAX_SUBSTEPS = 256
