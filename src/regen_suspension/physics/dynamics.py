@@ -102,15 +102,13 @@ def port(kind, ap, command, x, xd, current):
 
 
 @numba.njit(inline="always", **_JIT)
-def velocity_switch_width(kind, ap):
-    """The stroke velocity band (m/s) over which the absorber's force switches as the stroke
-    reverses, for the integrator to sub-step through: 0 for the hydraulic damper's kink
-    between its rebound and compression slopes, -1 for none. The RSA's Coulomb friction is
-    smoothed over 10 mm/s and needs none: sub-stepping through it cost 45 % of the RSA's
-    time and changed no ledger error measurably (classes A-H, 5-40 m/s)."""
-    if kind == HYDRAULIC_KIND:
-        return 0.0
-    return -1.0
+def reverses_with_kink(kind):
+    """Whether the absorber's force has a kink at zero stroke velocity, which the integrator
+    sub-steps through: the hydraulic damper's, between its rebound and compression slopes.
+    The RSA's Coulomb friction is smoothed over 10 mm/s and needs none: sub-stepping through
+    it cost 45 % of the RSA's time and changed no ledger error measurably (classes A-H,
+    5-40 m/s)."""
+    return kind == HYDRAULIC_KIND
 
 
 @numba.njit(**_JIT)

@@ -24,7 +24,7 @@ import numpy as np
 
 from ..metrics.iso2631 import filter_step
 from .absorber import A_IND, RSA_KIND
-from .dynamics import car_rhs, mechanical_energy, velocity_switch_width
+from .dynamics import car_rhs, mechanical_energy, reverses_with_kink
 from .layout import (
     B_CURTAILED,
     B_SOC,
@@ -107,10 +107,6 @@ DAMPING_STEP = 0.5
 ROAD_SAMPLES_PER_STEP = 0.75
 #: Sub-steps of a physics step in which the tyre or a stop makes or breaks contact.
 KINK_SUBSTEPS = 32
-#: The largest share of an absorber's switching band (m/s) that a sub-step may cross as
-#: the stroke reverses (no absorber has a band wider than 0 today: see
-#: ``dynamics.velocity_switch_width``).
-SWITCH_STEP = 0.25
 #: The most sub-steps a physics step may take; a configuration that needs more is refused.
 MAX_SUBSTEPS = 256
 #: cars interleaved by one thread of the kernel
@@ -150,34 +146,25 @@ def _crosses(value, rate, h):
 
 
 @numba.njit(inline="always", **_JIT)
-def _switch_substeps(width, mr, sd, sdd, h):
-    """Sub-steps for the absorber's force switching as the stroke reverses (width of the
-    band in m/s from :func:`dynamics.velocity_switch_width`): while the stroke velocity can
-    reach the band within the step, at most SWITCH_STEP of the band is crossed per sub-step;
-    a kink (width 0) takes KINK_SUBSTEPS when it is crossed."""
-    if width < 0.0:
-        return 1
-    xd, xdd = mr * sd, mr * sdd
-    if width == 0.0:
-        return KINK_SUBSTEPS if _crosses(xd, xdd, h) else 1
-    if abs(xd) > 3.0 * width + abs(xdd) * h:
-        return 1
-    return min(max(math.ceil(h * abs(xdd) / (SWITCH_STEP * width)), 1), MAX_SUBSTEPS)
+def _reversal_substeps(kinked, mr, sd, sdd, h):
+    """KINK_SUBSTEPS if the absorber's force has a kink at zero stroke velocity
+    (:func:`dynamics.reverses_with_kink`) and the stroke reverses within the step, else 1."""
+    return KINK_SUBSTEPS if kinked and _crosses(mr * sd, mr * sdd, h) else 1
 
 
 @numba.njit(inline="always", **_JIT)
-def _substeps(veh, width, y, aux, z_road, zd_road, h, road_rate):
+def _substeps(veh, kinked, y, aux, z_road, zd_road, h, road_rate):
     """Sub-steps of the (rest of a) physics step h (s) from a stage-0 evaluation: by the
-    local rates (:func:`stiffest_rate`), the road samples passed, the absorber's switching
-    band (:func:`_switch_substeps`), and at least KINK_SUBSTEPS when the tyre lands or lifts
-    off or a stop engages or releases within it (a stiffness jump there costs accuracy in
-    proportion to the step squared)."""
+    local rates (:func:`stiffest_rate`), the road samples passed, and at least KINK_SUBSTEPS
+    when the tyre lands or lifts off, a stop engages or releases, or the absorber's kinked
+    force reverses (:func:`_reversal_substeps`) within it (a stiffness jump there costs
+    accuracy in proportion to the step squared)."""
     s, sd, sdd = aux[X_S], aux[X_SD], aux[X_AS] - aux[X_AU]
     sd_mean = sd + 0.5 * sdd * h
     kink = _crosses(veh[V_DELTA0] + z_road - y[ZU], zd_road - y[VU], h)
     kink = kink or _crosses(-veh[V_BUMP] - s, -sd_mean, h)
     kink = kink or _crosses(s - veh[V_REBOUND], sd_mean, h)
-    switching = _switch_substeps(width, veh[V_MR], sd, sdd, h)
+    switching = _reversal_substeps(kinked, veh[V_MR], sd, sdd, h)
     reach = abs(sd_mean) * h
     if switching == 1 and not kink and -veh[V_BUMP] + reach < s < veh[V_REBOUND] - reach:
         b, m_s, m_u = aux[X_INERTANCE], veh[V_MS], veh[V_MU]
@@ -340,7 +327,7 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
     n_cars, n_state = y.shape
     stages = rk_b.shape[0]
     inductive = kind == RSA_KIND and ap[A_IND] > 0.0
-    width = velocity_switch_width(kind, ap)
+    kinked = reverses_with_kink(kind)
     n_chunks = (n_cars + CHUNK - 1) // CHUNK
     for chunk in numba.prange(n_chunks):
         first = chunk * CHUNK
@@ -385,7 +372,7 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
                 _accumulate(stats[i], veh[i], aux[c], a_w, h)
                 if record:
                     _record(trace[i, step], t_start, road_z[c], y[i], aux[c], a_w)
-                fine[c] = _substeps(veh[i], width, y[i], aux[c], road_z[c],
+                fine[c] = _substeps(veh[i], kinked, y[i], aux[c], road_z[c],
                                     speed[i] * road_slope[c], h, speed[i] / spacing)  # fmt: skip
                 if inductive:
                     etd_coefficients(aux[c, X_DECAY], h / fine[c], etd[c])
@@ -445,7 +432,7 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
                         code_now[c] = max(code_now[c], code)
                         depth = _solid_depth(veh[i], aux_dummy[c, X_S])
                         stats[i, S_SOLID_MAX] = max(stats[i, S_SOLID_MAX], depth)
-                        n_left = _substeps(veh[i], width, y[i], aux_dummy[c], road_z[c],
+                        n_left = _substeps(veh[i], kinked, y[i], aux_dummy[c], road_z[c],
                                            speed[i] * road_slope[c], h - elapsed,
                                            speed[i] / spacing)  # fmt: skip
                     stats[i, S_FINE_STEPS] -= 1  # count the sub-steps beyond one
