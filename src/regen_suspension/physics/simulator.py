@@ -27,6 +27,7 @@ from ..metrics.iso2631 import wk_discrete
 from .absorber import RSA_KIND, RegenerativeAbsorber
 from .battery import Battery
 from .damper import LINEAR_KIND, HydraulicDamper, LinearDamper
+from .dynamics import port_batch
 from .integrator import (
     CONTACT_OSCILLATION_STEP,
     DAMPING_STEP,
@@ -252,8 +253,8 @@ class QuarterCarSimulator:
                     )
 
     def _worst_port(self, vehicle: QuarterCar, beyond_stop_m: float) -> tuple[float, float]:
-        """(inertance kg, damping N s/m) at the wheel where the absorber's damping rate is the
-        largest over the travel the stops allow (short circuit for the RSA)."""
+        """(inertance kg, damping N s/m) at the wheel where the absorber makes the car's
+        damping rate largest over the travel the stops allow (short circuit for the RSA)."""
         mr = self.installation.motion_ratio
         if isinstance(self.absorber, HydraulicDamper):
             return 0.0, mr * mr * self.absorber.max_slope_n_s_per_m
@@ -264,19 +265,14 @@ class QuarterCarSimulator:
         lo = max(x0 - mr * (stops.bump_travel_m + beyond_stop_m), mech.stroke_min_m * 0.999)
         hi = min(x0 + mr * (stops.rebound_travel_m + beyond_stop_m), mech.stroke_max_m * 0.999)
         x = np.linspace(lo, hi, 201)
-        worst = (0.0, 0.0)
-        for xi in x:
-            terms = self._port_terms(xi)
-            if terms[1] / (30.0 + terms[0]) > worst[1] / (30.0 + worst[0]):
-                worst = terms
-        return worst
-
-    def _port_terms(self, x: float) -> tuple[float, float]:
-        from .dynamics import port
-
-        out = port(self.kind, self.absorber_params, 0.0, x, 0.0, 0.0)
-        mr = self.installation.motion_ratio
-        return mr * mr * out[0], mr * mr * out[11]
+        zeros = np.zeros_like(x)
+        terms = port_batch(self.kind, self.absorber_params, zeros, x, zeros, zeros)
+        inertance, damping = mr * mr * terms[:, 0], mr * mr * terms[:, 11]
+        veh = car_kernel_parameters(vehicle, self.installation)
+        rates = [stiffest_rate(veh, 0.0, 0.0, 0.0, b, c, 0.0)[1]
+                 for b, c in zip(inertance, damping, strict=True)]  # fmt: skip
+        worst = int(np.argmax(rates))
+        return float(inertance[worst]), float(damping[worst])
 
     def _check_stroke_fits(self) -> None:
         if self.kind != RSA_KIND:
