@@ -381,3 +381,53 @@ def test_a_contact_too_stiff_for_the_step_is_refused_naming_it():
         ValueError, match=r"end_stops .*solid_stiffness_n_per_m.* physics_step_s <="
     ):
         QuarterCarSimulator(PRESET.absorber, vehicle=stiff, installation=PRESET.installation)
+
+
+def test_compiled_stored_energy_equals_the_models_energies(rng):
+    """The energy that closes the ledger (``dynamics.mechanical_energy``) against the sum
+    built here from the models: masses, the absorber's kinetic energy from
+    ``RegenerativeAbsorber.evaluate``, the preloaded spring, gravity, the tyre, the stops
+    (``stop_elastic`` with the model's fields) and the armature's magnetic energy."""
+    from regen_suspension.physics.dynamics import mechanical_energy
+
+    machine = PRESET.absorber.generator.model_copy(update={"inductance_h": 2.5e-4})
+    absorber = PRESET.absorber.model_copy(update={"generator": machine})
+    installation, car = PRESET.installation, CAR
+    kind, params = absorber.kernel_parameters()
+    veh = car_kernel_parameters(car, installation)
+    stops = car.end_stops
+    m_s, m_u, g = car.sprung_mass_kg, car.unsprung_mass_kg, car.gravity_m_s2
+    elastic = (
+        stops.stiffness_n_per_m,
+        stops.cubic_stiffness_n_per_m3,
+        stops.solid_penetration_m,
+        stops.solid_stiffness_n_per_m,
+        stops.solid_onset_m,
+    )
+    for _ in range(500):
+        y = np.zeros(L.N_STATE)
+        y[L.ZU] = rng.uniform(-0.05, 0.05)
+        y[L.ZS] = y[L.ZU] + rng.uniform(-0.1, 0.1)
+        y[L.VS], y[L.VU], y[L.CURRENT] = (
+            rng.uniform(-2, 2),
+            rng.uniform(-4, 4),
+            rng.uniform(-90, 90),
+        )
+        z_road = y[L.ZU] + rng.uniform(-0.04, 0.05)
+        s, sd = y[L.ZS] - y[L.ZU], y[L.VS] - y[L.VU]
+        mr = installation.motion_ratio
+        port = absorber.evaluate(
+            installation.static_stroke_m + mr * s, mr * sd, 0.0, 1.0, current_a=y[L.CURRENT]
+        )
+        compression = max(car.static_tire_compression_m + z_road - y[L.ZU], 0.0)
+        expected = (
+            0.5 * m_s * y[L.VS] ** 2 + 0.5 * m_u * y[L.VU] ** 2 + float(port.kinetic_energy_j)
+            + 0.5 * car.spring_stiffness_n_per_m * s * s - m_s * g * s
+            + g * (m_s * y[L.ZS] + m_u * y[L.ZU])
+            + 0.5 * car.tire_stiffness_n_per_m * compression**2
+            + float(stop_elastic(-stops.bump_travel_m - s, *elastic)[1])
+            + float(stop_elastic(s - stops.rebound_travel_m, *elastic)[1])
+            + 0.5 * machine.inductance_h * y[L.CURRENT] ** 2
+        )  # fmt: skip
+        got = mechanical_energy(y, veh, kind, params, z_road)
+        assert got == pytest.approx(expected, rel=1e-12, abs=1e-9)
