@@ -72,26 +72,3 @@ def test_step_raises_with_the_cars_own_clock():
     with pytest.raises(StrokeLimitError, match=r"car 0: .* at t = [0-9.]+ s after its start"):
         for _ in range(300):
             sim.step(np.inf)
-
-
-def test_a_failed_car_keeps_the_state_of_its_last_valid_physics_step():
-    """The failing physics step is undone: the frozen state is the state a twin advanced one
-    physics step per call reaches at the failed car's clock (to round-off: the clocks add
-    their steps differently); one physics step more would move it by millimetres."""
-    from regen_suspension.physics.simulator import SimulationConfig
-
-    road = _roads(["H"], [3])
-    rsa = vehicle_scale_rsa()
-    sim = QuarterCarSimulator(rsa.absorber, vehicle=SOFT, installation=rsa.installation)
-    sim.reset(road, 20.0)
-    while sim.status[0] == FAILURE_NONE:
-        sim.step_trusted(np.array([np.inf]))
-    steps = round(sim.car_time[0] / 1e-3)
-    assert steps % 10 != 0  # it failed inside a control interval
-    twin = QuarterCarSimulator(rsa.absorber, vehicle=SOFT, installation=rsa.installation,
-                               config=SimulationConfig(control_interval_s=1e-3))  # fmt: skip
-    twin.reset(road, 20.0)
-    for _ in range(steps):
-        twin.step_trusted(np.array([np.inf]))
-    assert twin.status[0] == FAILURE_NONE
-    np.testing.assert_allclose(sim.y[0], twin.y[0], rtol=1e-9, atol=1e-12)

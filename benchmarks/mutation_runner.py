@@ -1,0 +1,482 @@
+"""Mutation testing of the compiled physics path (issue #7, item 1).
+
+Each mutation is one textual replacement in one source file. The runner applies it, runs a
+pytest selection with ``-x -q -p no:cacheprovider`` against the worktree's sources
+(``PYTHONPATH=<repo>/src``), records whether a test failed (caught) or none did (survived) and
+the first failing test, and ALWAYS restores the file: in a ``finally``, on Ctrl-C and SIGTERM,
+and, should the runner itself be killed, at its next start from the backup it keeps outside
+the repository. Each mutant compiles into its own temporary numba cache, deleted afterwards.
+
+    python benchmarks/mutation_runner.py --list
+    python benchmarks/mutation_runner.py inertia_x1.5 ratio_x1.01        # fast selection,
+    python benchmarks/mutation_runner.py --all --full-for-survivors      # then the suite
+    python benchmarks/mutation_runner.py --tests tests/test_kernel_mutants.py --record AFTER \\
+        stroke_limits_x0.99 ...                                          # survivors, new tests
+    python benchmarks/mutation_runner.py --table OUT.md --after AFTER
+
+Results accumulate in a JSON record (``--record``, default in the system's temp folder),
+one entry per mutation and stage; ``--table`` renders it as markdown.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import hashlib
+import json
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from urllib.parse import quote, unquote
+
+REPO = Path(__file__).resolve().parents[1]
+PACKAGE = REPO / "src" / "regen_suspension"
+FAST_TESTS = ("tests/test_kernel_independent.py", "tests/test_simulator.py",
+              "tests/test_failures.py")  # fmt: skip
+BACKUP_DIR = Path(tempfile.gettempdir()) / "regen_suspension_mutation_backup"
+DEFAULT_RECORD = Path(tempfile.gettempdir()) / "regen_suspension_mutations.json"
+
+
+@dataclass(frozen=True)
+class Mutation:
+    name: str
+    path: str  # relative to src/regen_suspension
+    old: str
+    new: str
+    what: str
+
+
+ABS, QC, DYN, INT, DMP = ("physics/absorber.py", "physics/quarter_car.py", "physics/dynamics.py",
+                          "physics/integrator.py", "physics/damper.py")  # fmt: skip
+
+
+def _m(name, path, old, new, what):
+    return Mutation(name, path, old, new, what)
+
+
+_JTOT = "params[A_JTOT] = self.total_inertia_kg_m2"
+_RATINGS = "params[A_IRATED], params[A_PRATED] = gen.kernel_ratings"
+_VD = "params[A_VD] = gen.threshold_voltage_v"
+_MASSES = "out[V_MS], out[V_MU] = vehicle.sprung_mass_kg, vehicle.unsprung_mass_kg"
+_STIFF = "out[V_KS], out[V_KT] = vehicle.spring_stiffness_n_per_m, vehicle.tire_stiffness_n_per_m"
+_CTG = "out[V_CT], out[V_G] = vehicle.tire_damping_n_s_per_m, vehicle.gravity_m_s2"
+_K1K3 = "out[V_K1], out[V_K3] = stops.stiffness_n_per_m, stops.cubic_stiffness_n_per_m3"
+_SOLID = "out[V_SOLID], out[V_KSOLID] = stops.solid_penetration_m, stops.solid_stiffness_n_per_m"
+_RAMP = "out[V_CRAMP], out[V_ONSET] = stops.damping_ramp_m, stops.solid_onset_m"
+_MR = "out[V_MR], out[V_X0] = installation.motion_ratio, installation.static_stroke_m"
+_TRAVEL = "out[V_BUMP], out[V_REBOUND] = stops.bump_travel_m, stops.rebound_travel_m"
+_PORT_SUM = "inertance, v2 + gen_force + fric_force, electrical,"
+_SLOPE = "command[i], road_z[c], speed[i] * road_slope[c],"
+_SUBSTEPS = "return max(n, KINK_SUBSTEPS) if kink else n"
+_OMEGA2 = "omega2 = ((veh[V_KS] + k_stop) * (m_s + m_u)"
+_DELIVERED = "delivered = battery_params[0] * (y[i, E_HARVESTED] - harvested_before[c])"
+
+# fmt: off
+MUTATIONS = [
+    # -- packing: RegenerativeAbsorber.kernel_parameters ------------------------------------
+    _m("inertia_x1.5", ABS, _JTOT, _JTOT + " * 1.5", "total inertia x1.5"),
+    _m("inertia_x1.01", ABS, _JTOT, _JTOT + " * 1.01", "total inertia x1.01"),
+    _m("ratio_x1.01", ABS, "params[A_RATIO] = self.gear_ratio",
+       "params[A_RATIO] = self.gear_ratio * 1.01", "gear ratio x1.01"),
+    _m("ratings_inf", ABS, _RATINGS, "params[A_IRATED], params[A_PRATED] = np.inf, np.inf",
+       "ratings ignored (rated current and power inf)"),
+    _m("rated_current_inf", ABS, _RATINGS,
+       "params[A_IRATED], params[A_PRATED] = np.inf, gen.kernel_ratings[1]",
+       "rated current ignored (inf)"),
+    _m("rated_power_inf", ABS, _RATINGS,
+       "params[A_IRATED], params[A_PRATED] = gen.kernel_ratings[0], np.inf",
+       "rated power ignored (inf)"),
+    _m("threshold_x0.9", ABS, _VD, _VD + " * 0.9", "threshold voltage x0.9"),
+    _m("threshold_0", ABS, _VD, "params[A_VD] = 0.0", "threshold voltage 0"),
+    _m("coulomb_x1.1", ABS, "params[A_FC] = fr.coulomb_force_n",
+       "params[A_FC] = fr.coulomb_force_n * 1.1", "Coulomb friction x1.1"),
+    _m("smoothing_x2", ABS, "params[A_VS] = fr.smoothing_velocity_m_s",
+       "params[A_VS] = fr.smoothing_velocity_m_s * 2.0", "friction smoothing velocity x2"),
+    _m("viscous_added", ABS, "params[A_CV] = fr.viscous_coefficient_n_s_per_m",
+       "params[A_CV] = fr.viscous_coefficient_n_s_per_m + 50.0",
+       "viscous friction +50 N s/m added"),
+    _m("mesh_x0.5", ABS, "params[A_MESH] = self.mesh_loss_factor",
+       "params[A_MESH] = self.mesh_loss_factor * 0.5", "mesh-loss factor x0.5"),
+    _m("emf_x1.01", ABS, "params[A_K] = gen.emf_constant_v_s_per_rad",
+       "params[A_K] = gen.emf_constant_v_s_per_rad * 1.01", "emf constant x1.01"),
+    _m("ra_x1.01", ABS, "params[A_RA] = gen.armature_resistance_ohm",
+       "params[A_RA] = gen.armature_resistance_ohm * 1.01", "armature resistance x1.01"),
+    _m("inductance_x2", ABS, "params[A_IND] = gen.inductance_h",
+       "params[A_IND] = gen.inductance_h * 2.0", "inductance x2 (when > 0)"),
+    _m("stroke_limits_x0.99", ABS,
+       "params[A_XMIN], params[A_XMAX] = mech.stroke_min_m, mech.stroke_max_m",
+       "params[A_XMIN], params[A_XMAX] = 0.99 * mech.stroke_min_m, 0.99 * mech.stroke_max_m",
+       "mechanism's stroke limits x0.99 (extra)"),
+    # -- packing: car_kernel_parameters -----------------------------------------------------
+    _m("motion_ratio_x1.01", QC, _MR,
+       "out[V_MR], out[V_X0] = installation.motion_ratio * 1.01, installation.static_stroke_m",
+       "motion ratio x1.01"),
+    _m("static_stroke_+1mm", QC, _MR,
+       "out[V_MR], out[V_X0] = installation.motion_ratio, installation.static_stroke_m + 1e-3",
+       "static stroke offset +1 mm"),
+    _m("tyre_stiffness_x1.01", QC, _STIFF,
+       "out[V_KS], out[V_KT] = vehicle.spring_stiffness_n_per_m, "
+       "vehicle.tire_stiffness_n_per_m * 1.01", "tyre stiffness x1.01"),
+    _m("spring_stiffness_x1.01", QC, _STIFF,
+       "out[V_KS], out[V_KT] = vehicle.spring_stiffness_n_per_m * 1.01, "
+       "vehicle.tire_stiffness_n_per_m", "spring stiffness x1.01 (extra)"),
+    _m("tyre_damping_dropped", QC, _CTG, "out[V_CT], out[V_G] = 0.0, vehicle.gravity_m_s2",
+       "tyre damping dropped"),
+    _m("gravity_x1.01", QC, _CTG,
+       "out[V_CT], out[V_G] = vehicle.tire_damping_n_s_per_m, vehicle.gravity_m_s2 * 1.01",
+       "gravity x1.01"),
+    _m("static_tyre_compression_x1.01", QC,
+       "out[V_DELTA0] = vehicle.static_tire_compression_m",
+       "out[V_DELTA0] = vehicle.static_tire_compression_m * 1.01",
+       "static tyre compression x1.01 (extra)"),
+    _m("stop_k1_x1.1", QC, _K1K3,
+       "out[V_K1], out[V_K3] = stops.stiffness_n_per_m * 1.1, stops.cubic_stiffness_n_per_m3",
+       "stop k1 x1.1"),
+    _m("stop_k3_x1.1", QC, _K1K3,
+       "out[V_K1], out[V_K3] = stops.stiffness_n_per_m, stops.cubic_stiffness_n_per_m3 * 1.1",
+       "stop k3 x1.1"),
+    _m("stop_solid_stiffness_x1.1", QC, _SOLID,
+       "out[V_SOLID], out[V_KSOLID] = stops.solid_penetration_m, "
+       "stops.solid_stiffness_n_per_m * 1.1", "stop solid stiffness x1.1"),
+    _m("stop_solid_penetration_x1.1", QC, _SOLID,
+       "out[V_SOLID], out[V_KSOLID] = stops.solid_penetration_m * 1.1, "
+       "stops.solid_stiffness_n_per_m", "stop solid penetration x1.1 (extra)"),
+    _m("stop_onset_x1.1", QC, _RAMP,
+       "out[V_CRAMP], out[V_ONSET] = stops.damping_ramp_m, stops.solid_onset_m * 1.1",
+       "stop solid onset x1.1"),
+    _m("stop_damping_x1.1", QC, "out[V_CSTOP] = stops.damping_n_s_per_m",
+       "out[V_CSTOP] = stops.damping_n_s_per_m * 1.1", "stop damping x1.1"),
+    _m("stop_damping_ramp_x1.1", QC, _RAMP,
+       "out[V_CRAMP], out[V_ONSET] = stops.damping_ramp_m * 1.1, stops.solid_onset_m",
+       "stop damping ramp x1.1"),
+    _m("stop_bump_travel_x1.01", QC, _TRAVEL,
+       "out[V_BUMP], out[V_REBOUND] = stops.bump_travel_m * 1.01, stops.rebound_travel_m",
+       "bump-stop travel x1.01 (extra)"),
+    _m("masses_swapped", QC, _MASSES,
+       "out[V_MS], out[V_MU] = vehicle.unsprung_mass_kg, vehicle.sprung_mass_kg",
+       "sprung and unsprung mass swapped"),
+    _m("sprung_mass_x1.01", QC, _MASSES,
+       "out[V_MS], out[V_MU] = vehicle.sprung_mass_kg * 1.01, vehicle.unsprung_mass_kg",
+       "sprung mass x1.01"),
+    _m("unsprung_mass_x1.01", QC, _MASSES,
+       "out[V_MS], out[V_MU] = vehicle.sprung_mass_kg, vehicle.unsprung_mass_kg * 1.01",
+       "unsprung mass x1.01"),
+    # -- packing: dampers --------------------------------------------------------------------
+    _m("hydraulic_params_x1.01", DMP, "return HYDRAULIC_KIND, np.array(self.coefficients)",
+       "return HYDRAULIC_KIND, np.array(self.coefficients) * 1.01",
+       "hydraulic damper parameters x1.01 (extra)"),
+    # -- formulas: the port and the right-hand side -----------------------------------------
+    _m("port_no_velocity_squared", ABS, _PORT_SUM, "inertance, gen_force + fric_force, electrical,",
+       "rsa_port: velocity-squared term dropped"),
+    _m("port_friction_sign", ABS, _PORT_SUM, "inertance, v2 + gen_force - fric_force, electrical,",
+       "rsa_port: sign of the friction force"),
+    _m("linkage_friction_sign", ABS, "linkage = -(fc * np.tanh(v / vs) + cv * v)",
+       "linkage = +(fc * np.tanh(v / vs) + cv * v)",
+       "absorber_force_terms (shared with the numpy model): linkage friction sign (extra)"),
+    _m("port_damping_estimate_x0.1", ABS,
+       "damping = lever * lever * k * k / (r_a + load) * (1.0 + ap[A_MESH])",
+       "damping = 0.1 * lever * lever * k * k / (r_a + load) * (1.0 + ap[A_MESH])",
+       "rsa_port: incremental damping (step-size input) x0.1 (extra)"),
+    _m("inertance_without_mr2", DYN, "b = mr * mr * inertance", "b = inertance",
+       "car_rhs: inertance b not multiplied by MR^2"),
+    _m("mass_matrix_coupling_sign", DYN, "a_s = ((m_u + b) * q_s + b * q_u) * inv_det",
+       "a_s = ((m_u + b) * q_s - b * q_u) * inv_det", "car_rhs: mass-matrix coupling sign"),
+    _m("stop_elastic_rate_sign", DYN, "elastic_rate = f_el * sd", "elastic_rate = -f_el * sd",
+       "car_rhs: rebound stop's elastic energy rate sign"),
+    _m("road_abs_no_abs", DYN, "dy[E_ROAD_ABS] = abs(f_tyre * zd_road)",
+       "dy[E_ROAD_ABS] = f_tyre * zd_road", "car_rhs: E_ROAD_ABS without abs"),
+    _m("tyre_elastic_rate_no_max", DYN,
+       "tyre_elastic_rate = veh[V_KT] * max(compression, 0.0) * compression_rate",
+       "tyre_elastic_rate = veh[V_KT] * compression * compression_rate",
+       "car_rhs: tyre elastic rate without the contact condition (extra)"),
+    _m("rotor_energy_x1.01", DYN, "energy += 0.5 * ap[A_JTOT] * omega * omega",
+       "energy += 0.505 * ap[A_JTOT] * omega * omega",
+       "mechanical_energy: rotor kinetic energy x1.01 (extra)"),
+    _m("load_magnetic_dropped", DYN, "return ap[A_IND] * current * (forcing - decay * current)",
+       "return 0.0", "load_magnetic: sensor's magnetic power dropped (extra)"),
+    # -- formulas: the integrator -----------------------------------------------------------
+    _m("road_slope_not_times_speed", INT, _SLOPE, "command[i], road_z[c], road_slope[c],",
+       "_stage: road slope not multiplied by speed"),
+    _m("rk4_weight_0.3333", INT, "[1 / 6, 1 / 3, 1 / 3, 1 / 6]", "[1 / 6, 0.3333, 1 / 3, 1 / 6]",
+       "RK4 weight 1/3 -> 0.3333"),
+    _m("etd_final_2.1", INT, "2.0 * co[5] * n2n3", "2.1 * co[5] * n2n3",
+       "ETDRK4 final coefficient 2.0 co[5] -> 2.1 co[5]"),
+    _m("magnetic_correction_dropped", INT,
+       "y[i, E_HARVESTED] -= 0.5 * ap[A_IND] * (i_new * i_new - i_old * i_old)",
+       "y[i, E_HARVESTED] -= 0.0", "_combine: magnetic-energy correction dropped"),
+    _m("substeps_1", INT, _SUBSTEPS, "return 1", "_substeps: sub-step count forced to 1"),
+    _m("kink_substeps_disabled", INT, _SUBSTEPS, "return n", "_substeps: kink sub-steps disabled"),
+    _m("road_sample_criterion_disabled", INT, "road_rate / ROAD_SAMPLES_PER_STEP)", "0.0)",
+       "substeps_for: road-sample criterion disabled"),
+    _m("stiffest_rate_no_stops", INT, _OMEGA2, "omega2 = ((veh[V_KS] + 0.0 * k_stop) * (m_s + m_u)",
+       "stiffest_rate: stop stiffness ignored"),
+    _m("fine_solid_depth_not_updated", INT,
+       "stats[i, S_SOLID_MAX] = max(stats[i, S_SOLID_MAX], depth)",
+       "stats[i, S_SOLID_MAX] = stats[i, S_SOLID_MAX]",
+       "sub-step path: solid-depth statistic not updated"),
+    _m("failure_restore_skipped", INT, "y[i, j] = y_start[c, j]", "y[i, j] = y[i, j]",
+       "failed car not restored to its last valid state"),
+    _m("battery_efficiency_twice", INT, _DELIVERED,
+       "delivered = battery_params[0] * battery_params[0] * "
+       "(y[i, E_HARVESTED] - harvested_before[c])", "battery efficiency applied twice"),
+    _m("wk_input_wheel", INT, "wk_state[i], aux[c, X_AS])", "wk_state[i], aux[c, X_AU])",
+       "W_k filter input from the wheel instead of the body"),
+    _m("road_not_resampled_at_nodes", INT, "if st == 0 or rk_c[st] != rk_c[st - 1]:",
+       "if st == 0:", "_stage: road sampled at the step's start only (extra)"),
+    _m("substep_time_no_elapsed", INT, "t_start = t0[i] + step * h + elapsed",
+       "t_start = t0[i] + step * h", "sub-step path: stage times ignore the elapsed part (extra)"),
+    _m("substep_etd_not_resized", INT, "if inductive and not first_sub:",
+       "if inductive and first_sub:",
+       "sub-step path: ETD coefficients not recomputed for later sub-steps (extra)"),
+    _m("fine_steps_count_off", INT, "stats[i, S_FINE_STEPS] -= 1  # count",
+       "stats[i, S_FINE_STEPS] -= 0  # count", "sub-step counter off by one (extra)"),
+    _m("dynamic_tyre_load_no_mu", INT,
+       "dynamic = aux[X_FT] - (veh[V_MS] + veh[V_MU]) * veh[V_G]",
+       "dynamic = aux[X_FT] - veh[V_MS] * veh[V_G]",
+       "_accumulate: dynamic tyre load about the sprung weight only (extra)"),
+    _m("liftoff_threshold", INT, "if aux[X_FT] <= 0.0:", "if aux[X_FT] < -1.0:",
+       "_accumulate: lift-off never counted (extra)"),
+    _m("solid_depth_ignores_rebound", INT,
+       "return max(-veh[V_BUMP] - s, s - veh[V_REBOUND]) - veh[V_SOLID]",
+       "return -veh[V_BUMP] - s - veh[V_SOLID]",
+       "_solid_depth: rebound side ignored (extra)"),
+    _m("etd_stage3_history", INT,
+       "return co[2] * history[1] + co[3] * (2.0 * k_c[2, CURRENT] - k_c[0, CURRENT])",
+       "return co[2] * history[0] + co[3] * (2.0 * k_c[2, CURRENT] - k_c[0, CURRENT])",
+       "ETDRK4 stage 3 from the wrong stage's current (extra)"),
+    _m("phi_series_truncated", INT, "for j in range(18):", "for j in range(3):",
+       "phi_functions: series cut to 3 terms (extra)"),
+    _m("etd2_final_no_correction", INT,
+       "return history[1] + co[5] * (k_c[1, CURRENT] - k_c[0, CURRENT])", "return history[1]",
+       "ETD2RK (heun with inductance): corrector dropped (extra)"),
+    _m("heun_weights", INT, '"heun": ([0.0, 1.0], [0.5, 0.5]', '"heun": ([0.0, 1.0], [0.4, 0.6]',
+       "Heun weights 1/2, 1/2 -> 0.4, 0.6 (extra)"),
+    _m("vdv_sum_without_h", INT, "stats[S_AW4] += a_w * a_w * a_w * a_w * h",
+       "stats[S_AW4] += a_w * a_w * a_w * a_w", "_accumulate: ∫ a_w^4 dt without dt (extra)"),
+    _m("max_deflection_no_abs", INT, "stats[S_SMAX] = max(stats[S_SMAX], abs(s))",
+       "stats[S_SMAX] = max(stats[S_SMAX], s)", "_accumulate: max deflection signed (extra)"),
+    _m("rebound_hits_count_samples", INT,
+       "stats[S_REBOUND_HITS] += max(in_rebound - stats[S_IN_REBOUND], 0.0)",
+       "stats[S_REBOUND_HITS] += in_rebound",
+       "_accumulate: rebound hits count samples in contact (extra)"),
+    _m("battery_capacity_ignored", INT,
+       "stored = min(delivered, (1.0 - battery[i, B_SOC]) * battery_params[1])",
+       "stored = delivered", "battery: a full battery still stores (extra)"),
+    _m("sensor_road_at_step_start", INT,
+       "road_sample(road[i], spacing, distance0[i] + speed[i] * t_end)",
+       "road_sample(road[i], spacing, distance0[i] + speed[i] * t0[i])",
+       "sensors: road elevation from the interval's start (extra)"),
+]
+# fmt: on
+BY_NAME = {m.name: m for m in MUTATIONS}
+
+
+# -- applying and restoring ---------------------------------------------------------------------
+def _backup_path(target: Path) -> Path:
+    return BACKUP_DIR / (quote(target.relative_to(REPO).as_posix(), safe="") + ".orig")
+
+
+def recover_leftovers() -> list[Path]:
+    """Restore any file a killed runner left mutated (its backup outlives the runner)."""
+    restored = []
+    if BACKUP_DIR.is_dir():
+        for backup in sorted(BACKUP_DIR.glob("*.orig")):
+            target = REPO / unquote(backup.name[: -len(".orig")])
+            shutil.copyfile(backup, target)
+            backup.unlink()
+            restored.append(target)
+    return restored
+
+
+class _Terminated(Exception):
+    pass
+
+
+def _raise_terminated(signum, frame):
+    raise _Terminated(f"signal {signum}")
+
+
+@contextlib.contextmanager
+def applied(mutation: Mutation):
+    """The source file with the mutation in place; restored on every way out."""
+    target = PACKAGE / mutation.path
+    original = target.read_bytes()
+    text = original.decode()
+    count = text.count(mutation.old)
+    if count != 1:
+        raise ValueError(f"{mutation.name}: {mutation.old!r} occurs {count} times in "
+                         f"{mutation.path}, need exactly 1")  # fmt: skip
+    BACKUP_DIR.mkdir(parents=True, exist_ok=True)
+    backup = _backup_path(target)
+    backup.write_bytes(original)
+    previous = {s: signal.signal(s, _raise_terminated) for s in (signal.SIGTERM, signal.SIGHUP)}
+    try:
+        target.write_text(text.replace(mutation.old, mutation.new))
+        yield target
+    finally:
+        target.write_bytes(original)
+        backup.unlink(missing_ok=True)
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+        digest = hashlib.sha256(target.read_bytes()).hexdigest()
+        assert digest == hashlib.sha256(original).hexdigest(), f"{target} not restored"
+
+
+# -- running ----------------------------------------------------------------------------------
+_FAILED = re.compile(r"^(FAILED|ERROR) (\S+)", re.MULTILINE)
+_ERROR_LINE = re.compile(r"^E +(\S.*)$", re.MULTILINE)  # pytest's first line of the reason
+
+
+def run_pytest(tests: list[str], cache_dir: Path, timeout_s: float) -> dict:
+    env = dict(os.environ, PYTHONPATH=str(REPO / "src"), NUMBA_CACHE_DIR=str(cache_dir))
+    command = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *tests]
+    start = time.monotonic()
+    process = subprocess.Popen(command, cwd=REPO, env=env, stdout=subprocess.PIPE,
+                               stderr=subprocess.STDOUT, text=True)  # fmt: skip
+    try:
+        output, _ = process.communicate(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        output, _ = process.communicate()
+        return {"outcome": "timeout", "first_failure": None, "message": None,
+                "seconds": time.monotonic() - start, "returncode": None}  # fmt: skip
+    except BaseException:
+        process.terminate()
+        process.wait()
+        raise
+    failure = _FAILED.search(output)
+    if process.returncode == 0:
+        outcome = "survived"
+    elif failure:
+        outcome = "caught"
+    else:  # pytest itself failed (collection, usage): not a verdict
+        outcome = "error"
+    reason = _ERROR_LINE.search(output)
+    tail = output.strip().splitlines()[-1] if output.strip() else ""
+    return {
+        "outcome": outcome,
+        "first_failure": failure.group(2) if failure else None,
+        "message": (reason.group(1) if reason else tail)[:160],
+        "seconds": round(time.monotonic() - start, 1),
+        "returncode": process.returncode,
+    }
+
+
+def run_mutation(mutation: Mutation, stages: list[tuple[str, list[str]]], timeout_s: float):
+    results = []
+    cache_dir = Path(tempfile.mkdtemp(prefix="mutant_numba_"))
+    try:
+        with applied(mutation):
+            for stage, tests in stages:
+                result = run_pytest(tests, cache_dir, timeout_s)
+                result["stage"] = stage
+                results.append(result)
+                print(f"  [{stage}] {result['outcome']} {result['first_failure'] or ''} "
+                      f"({result['seconds']} s)", flush=True)  # fmt: skip
+                if result["outcome"] != "survived":
+                    break
+    finally:
+        shutil.rmtree(cache_dir, ignore_errors=True)
+    return results
+
+
+def load_record(path: Path) -> dict:
+    return json.loads(path.read_text()) if path.exists() else {}
+
+
+def save_record(path: Path, record: dict) -> None:
+    path.write_text(json.dumps(record, indent=1, sort_keys=True))
+
+
+# -- the table --------------------------------------------------------------------------------
+def _verdict(runs: list[dict] | None) -> str:
+    if not runs:
+        return "not run"
+    last = runs[-1]
+    if last["outcome"] == "caught":
+        return f"`{last['first_failure'].split('::')[-1]}` ({last['stage']})"
+    return f"{last['outcome']} ({', '.join(r['stage'] for r in runs)})"
+
+
+def render_table(record: dict, after: dict, notes: dict[str, str]) -> str:
+    """One row per mutation: the first failing test of the suite as it was (fast selection,
+    then the rest), and for what it missed, the first failing test of ``after``."""
+    lines = ["| # | mutation | file | suite before: first failing test (stage) | "
+             "after: new test that fails | note |",
+             "|---:|---|---|---|---|---|"]  # fmt: skip
+    for number, mutation in enumerate(MUTATIONS, 1):
+        runs = record.get(mutation.name)
+        if not runs:
+            continue
+        survived = runs[-1]["outcome"] == "survived"
+        then = _verdict(after.get(mutation.name)) if survived else ""
+        lines.append(f"| {number} | {mutation.what} | `{Path(mutation.path).name}` | "
+                     f"{_verdict(runs)} | {then} | {notes.get(mutation.name, '')} |")  # fmt: skip
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("names", nargs="*", help="mutations to run (see --list)")
+    parser.add_argument("--all", action="store_true", help="run every mutation")
+    parser.add_argument("--list", action="store_true")
+    parser.add_argument("--check", action="store_true",
+                        help="check that each mutation matches exactly once")  # fmt: skip
+    parser.add_argument("--tests", nargs="+", default=list(FAST_TESTS),
+                        help="the first stage's pytest selection")  # fmt: skip
+    parser.add_argument("--full-for-survivors", action="store_true",
+                        help="run the whole suite on what the first stage misses")  # fmt: skip
+    parser.add_argument("--skip-done", action="store_true",
+                        help="skip mutations the record already has a verdict for")  # fmt: skip
+    parser.add_argument("--timeout", type=float, default=3600.0, help="per stage (s)")
+    parser.add_argument("--record", type=Path, default=DEFAULT_RECORD)
+    parser.add_argument("--table", type=Path, help="write the record as a markdown table")
+    parser.add_argument("--after", type=Path, help="a second record: the survivors re-run")
+    parser.add_argument("--notes", type=Path, help="JSON {mutation: note} for the table")
+    args = parser.parse_args(argv)
+
+    for path in recover_leftovers():
+        print(f"restored {path} left mutated by an interrupted run", file=sys.stderr)
+    if args.list:
+        for m in MUTATIONS:
+            print(f"{m.name:34s} {m.path:24s} {m.what}")
+        return 0
+    if args.check:
+        bad = [m.name for m in MUTATIONS if (PACKAGE / m.path).read_text().count(m.old) != 1]
+        print("ambiguous or missing: " + ", ".join(bad) if bad else f"{len(MUTATIONS)} apply")
+        return 1 if bad else 0
+    record = load_record(args.record)
+    if args.table:
+        notes = json.loads(args.notes.read_text()) if args.notes else {}
+        after = load_record(args.after) if args.after else {}
+        args.table.write_text(render_table(record, after, notes))
+        return 0
+    names = [m.name for m in MUTATIONS] if args.all else args.names
+    unknown = [n for n in names if n not in BY_NAME]
+    if unknown:
+        parser.error(f"unknown mutations {unknown}; see --list")
+    stages = [("fast" if args.tests == list(FAST_TESTS) else "selection", args.tests)]
+    if args.full_for_survivors:  # the rest of the suite (the first stage passed already)
+        stages.append(("rest", ["tests", *(f"--ignore={t}" for t in args.tests)]))
+    for name in names:
+        if args.skip_done and record.get(name, [{}])[-1].get("outcome") in ("caught", "survived"):
+            continue
+        print(f"{name}: {BY_NAME[name].what}", flush=True)
+        try:
+            record[name] = run_mutation(BY_NAME[name], stages, args.timeout)
+        except (KeyboardInterrupt, _Terminated):
+            print("interrupted; the source is restored", file=sys.stderr)
+            return 130
+        save_record(args.record, record)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
