@@ -247,12 +247,6 @@ class QuarterCarEnvConfig(FrozenModel):
             )
         return value
 
-    @field_validator("simulation")
-    @classmethod
-    def _time_steps_in_envelope(cls, value: SimulationConfig) -> SimulationConfig:
-        limits.check_time_steps(value.physics_step_s, value.control_interval_s, "simulation")
-        return value
-
     @model_validator(mode="after")
     def _whole_steps(self) -> QuarterCarEnvConfig:
         interval = self.simulation.control_interval_s

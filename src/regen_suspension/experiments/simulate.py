@@ -57,12 +57,6 @@ class SimulateSpec(FrozenModel):
         )  # fmt: skip
         return value
 
-    @field_validator("simulation")
-    @classmethod
-    def _time_steps_in_envelope(cls, value: SimulationConfig) -> SimulationConfig:
-        limits.check_time_steps(value.physics_step_s, value.control_interval_s, "simulation")
-        return value
-
     @model_validator(mode="after")
     def _commands_match(self) -> SimulateSpec:
         if self.damping_n_s_per_m is not None and self.absorber != "linear":
