@@ -32,6 +32,7 @@ from .layout import (
     CURRENT,
     E_HARVESTED,
     E_ROAD,
+    FAILURE_NONFINITE,
     N_AUX,
     N_AUX_ALL,
     S_AS2,
@@ -437,7 +438,7 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
                                            speed[i] / spacing)  # fmt: skip
                     stats[i, S_FINE_STEPS] -= 1  # count the sub-steps beyond one
                 if not finite:
-                    code_now[c] = 2
+                    code_now[c] = FAILURE_NONFINITE
                 if code_now[c] != 0:  # keep the last valid state; stop this car here
                     status[i] = code_now[c]
                     for j in range(n_state):
