@@ -22,7 +22,7 @@ def test_the_tuned_point_is_the_least_a_w_with_no_less_harvest(tmp_path, monkeyp
 
     monkeypatch.setattr(tuning, "rollout", recording)
     result = tuning.tune(grid, seeds=2, duration_s=3.0, warmup_s=1.0)
-    fixed = [(law.damping_n_s_per_m, m) for law, m in scores[:2]]
+    fixed = [(c, m) for c, (_, m) in zip((170.0, 400.0), scores[:2], strict=True)]
     best_c, best = min(fixed, key=lambda item: item[1]["weighted_rms_accel"].mean())
     floor = best["mean_harvested_power_w"].mean()
     assert result["fixed_load"]["best_damping_n_s_per_m"] == best_c

@@ -9,12 +9,10 @@ gains (``agents/baselines.yaml``, ``regen-suspension tune``); ``params`` overrid
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
 from pydantic import Field, field_validator
-from scipy import stats
 
 from ..agents.closed_loop import passive_rollout, rollout
 from ..agents.controllers import CONTROLLERS, SensorLaw
@@ -23,6 +21,7 @@ from ..physics import limits
 from ..physics.presets import RSA_PRESETS, VEHICLES, RsaPresetName, VehicleName, passive_absorber
 from ..physics.road import IsoRoad, RoadClass
 from ..provenance import provenance
+from .statistics import confidence
 from .tuning import load_baselines
 
 #: The passive plants by their CLI names (no controller: their own force law).
@@ -72,27 +71,39 @@ class EvaluateSpec(FrozenModel):
 
 
 def build_law(spec: EvaluateSpec):
-    """The controller the spec names with its gains (validated: an unknown or bad gain is an
-    error naming it), or the passive plant."""
-    if spec.controller == "passive":
-        return passive_absorber("linear", spec.params.get("damping_n_s_per_m"))
-    if spec.controller == "hydraulic":
-        if spec.params:
-            raise ValueError(f"the hydraulic absorber takes no params; got {sorted(spec.params)}")
+    """The controller the spec names with its gains, or the passive plant
+    (:func:`resolve_law`)."""
+    return resolve_law(spec.controller, spec.params, spec.sensors, spec.tuned)
+
+
+def resolve_law(controller: str, params: dict, sensors: bool = False, tuned: bool = True):
+    """A law by its CLI name with its gains: the tuned ones (``agents/baselines.yaml``) unless
+    ``tuned`` is false, then ``params`` over them; validated (an unknown or bad gain is an
+    error naming it). The passive plants ``passive`` (``damping_n_s_per_m``) and
+    ``hydraulic`` (no params) are absorbers, not controllers."""
+    if controller in PASSIVE and sensors:
+        raise ValueError(f"the {controller} absorber is passive: it reads no sensors")
+    if controller == "passive":
+        unknown = sorted(set(params) - {"damping_n_s_per_m"})
+        if unknown:
+            raise ValueError(f"the passive damper takes damping_n_s_per_m only; got {unknown}")
+        return passive_absorber("linear", params.get("damping_n_s_per_m"))
+    if controller == "hydraulic":
+        if params:
+            raise ValueError(f"the hydraulic absorber takes no params; got {sorted(params)}")
         return passive_absorber("hydraulic")
-    gains = dict(spec.params)
-    if spec.tuned:
-        gains = {**load_baselines().get(spec.controller, {}), **gains}
-    law = CONTROLLERS[spec.controller](**gains)
-    return SensorLaw(law=law) if spec.sensors else law
+    gains = dict(params)
+    if tuned:
+        gains = {**load_baselines().get(controller, {}), **gains}
+    law = CONTROLLERS[controller](**gains)
+    return SensorLaw(law=law) if sensors else law
 
 
-def confidence(values: np.ndarray) -> dict[str, Any]:
-    """Mean and the 95 % t-interval of the mean over the seeds."""
-    values = np.asarray(values, dtype=np.float64)
-    mean = float(values.mean())
-    half = stats.t.ppf(0.975, values.size - 1) * values.std(ddof=1) / math.sqrt(values.size)
-    return {"mean": mean, "ci95": [mean - float(half), mean + float(half)]}
+def describe_law(name: str, law) -> dict[str, Any]:
+    """The resolved law as JSON: its name, class and every gain."""
+    if name in PASSIVE:
+        return {"absorber": name, **law.model_dump(mode="json")}
+    return {"name": name, "class": type(law).__name__, **law.model_dump(mode="json")}
 
 
 def evaluate(spec: EvaluateSpec) -> dict[str, Any]:
@@ -107,11 +118,9 @@ def evaluate(spec: EvaluateSpec) -> dict[str, Any]:
     window = (roads, spec.speed_m_s, spec.duration_s, spec.warmup_s)
     if spec.controller in PASSIVE:
         metrics = passive_rollout(law, vehicle, *window)
-        resolved = {"absorber": spec.controller, **law.model_dump(mode="json")}
     else:
         metrics = rollout(RSA_PRESETS[spec.rsa_preset](), vehicle, law, *window)
-        resolved = {"name": spec.controller, "class": type(law).__name__,
-                    **law.model_dump(mode="json")}  # fmt: skip
+    resolved = describe_law(spec.controller, law)
     names = [*HEADLINE, *(n for n in sorted(metrics) if n not in HEADLINE)]
     per_seed = [
         {"seed": seed, **{n: float(metrics[n][k]) for n in names}}

@@ -19,7 +19,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy import stats
 
 from ..metrics.energy import energy_metrics_from_sums
 from ..metrics.ride import ride_metrics_from_sums
@@ -38,6 +37,7 @@ from ..physics.quarter_car import QuarterCar
 from ..physics.road import IsoRoad
 from ..physics.simulator import QuarterCarSimulator
 from ..provenance import dumps, provenance, replaced_folder, write_atomic
+from .statistics import best_damping, paired_change
 
 CLASSES = ("B", "C", "D")
 SPEED_M_S = 20.0
@@ -188,25 +188,6 @@ def run_case(preset: RsaPreset, vehicle: QuarterCar, roads: list, duration_s: fl
     return out
 
 
-def best_damping(damping: np.ndarray, a_w: np.ndarray) -> float:
-    """The damping (N s/m) of least a_w: a parabola in log damping through the sweep's best
-    point and its neighbours (the best point itself at an end of the sweep)."""
-    j = int(np.argmin(a_w))
-    if j in (0, len(a_w) - 1):
-        return float(damping[j])
-    x = np.log(damping[j - 1 : j + 2])
-    a, b, _ = np.polyfit(x, a_w[j - 1 : j + 2], 2)
-    return float(np.exp(-b / (2 * a)))
-
-
-def _paired_change(base: np.ndarray, other: np.ndarray) -> dict[str, float]:
-    """Mean relative change (%) over roads with its 95 % t-interval (paired on the roads)."""
-    change = 100.0 * (other / base - 1.0)
-    n = change.size
-    half = stats.t.ppf(0.975, n - 1) * change.std(ddof=1) / math.sqrt(n) if n > 1 else math.nan
-    return {"mean_pct": float(change.mean()), "ci95_pct": float(half)}
-
-
 def summarize(base: dict, case: dict) -> list[dict[str, Any]]:
     nominal = DAMPINGS_N_S_PER_M.index(NOMINAL_DAMPING_N_S_PER_M)
     damping = np.array(DAMPINGS_N_S_PER_M)
@@ -216,7 +197,7 @@ def summarize(base: dict, case: dict) -> list[dict[str, Any]]:
         for name in METRICS:
             value = case[name][k, :, nominal]
             row[name] = float(value.mean())
-            row[f"{name}_change"] = _paired_change(base[name][k, :, nominal], value)
+            row[f"{name}_change"] = paired_change(base[name][k, :, nominal], value)
         mean_aw = case["weighted_rms_accel"][k].mean(axis=0)
         row["best_damping_n_s_per_m"] = best_damping(damping, mean_aw)
         j = int(np.argmin(mean_aw))

@@ -4,7 +4,8 @@ writing them to ``agents/baselines.yaml`` (``regen-suspension tune``).
 Per law, a grid of its gains on one cell (class C at 20 m/s by default) over the tuning seeds
 ``default_rng(TUNING_SEED_BASE + s)`` (evaluation uses ``simulate``'s seeds 0, 1, ...: a
 different stream). The objective is the issue's: the least a_w at no less mean harvest than the
-comfort-best fixed load of the same roads (found first by a sweep of fixed dampings); a law
+comfort-best fixed load of the same roads (found first by a sweep of constant loads, each named
+by its damping at the static stroke); a law
 with no feasible point keeps its least-a_w point, marked infeasible.
 """
 
@@ -18,30 +19,34 @@ from typing import Any
 import numpy as np
 
 from ..agents.closed_loop import rollout
-from ..agents.controllers import CONTROLLERS, FixedDamping
+from ..agents.controllers import CONTROLLERS, FixedLoad
+from ..physics.load_map import LoadMap
 from ..physics.presets import RSA_PRESETS, VEHICLES
 from ..physics.road import IsoRoad
 from ..provenance import provenance, write_atomic
 
 TUNING_SEED_BASE = 1000
-FIXED_SWEEP_N_S_PER_M = (120.0, 170.0, 220.0, 250.0, 300.0, 350.0, 500.0, 700.0)
-#: The grids (gain name -> values) per law; ranges from a first exploration (docs/control.md).
+#: The fixed-load reference: constant loads named by their damping at the static stroke (N s/m).
+FIXED_SWEEP_N_S_PER_M = (100.0, 140.0, 170.0, 200.0, 240.0, 280.0, 340.0, 400.0, 560.0, 800.0)
+#: The grids (gain name -> values) per law; round 2 widened round 1's at every optimum that
+#: sat at a grid edge (docs/control.md).
 GRIDS: dict[str, dict[str, tuple[float, ...]]] = {
-    "skyhook": {"sky_damping_n_s_per_m": (800.0, 1200.0, 1800.0),
-                "min_damping_n_s_per_m": (170.0, 200.0, 230.0),
-                "max_damping_n_s_per_m": (800.0, 1500.0)},
-    "skyhook-on-off": {"min_damping_n_s_per_m": (100.0, 170.0, 230.0),
-                       "max_damping_n_s_per_m": (400.0, 600.0, 900.0)},
-    "groundhook": {"ground_damping_n_s_per_m": (500.0, 1500.0),
-                   "min_damping_n_s_per_m": (170.0, 230.0, 300.0)},
-    "hybrid": {"sky_share": (0.6, 0.8, 0.95), "sky_damping_n_s_per_m": (1200.0, 2000.0),
-               "ground_damping_n_s_per_m": (1200.0,), "min_damping_n_s_per_m": (200.0, 250.0),
-               "max_damping_n_s_per_m": (1500.0,)},
-    "mixed-sh-add": {"min_damping_n_s_per_m": (170.0, 190.0, 210.0),
-                     "max_damping_n_s_per_m": (400.0, 500.0, 700.0),
-                     "crossover_rad_s": (6.0, 9.0, 12.0)},
-    "lqr": {"travel_weight_1_per_s4": (10.0, 100.0, 1000.0),
-            "tyre_weight_1_per_s4": (1e3, 1e4), "min_damping_n_s_per_m": (170.0, 230.0)},
+    "skyhook": {"sky_damping_n_s_per_m": (1200.0, 1800.0, 2500.0, 3500.0),
+                "min_damping_n_s_per_m": (140.0, 170.0, 200.0),
+                "max_damping_n_s_per_m": (500.0, 650.0, 800.0, 1100.0)},
+    "skyhook-on-off": {"min_damping_n_s_per_m": (50.0, 75.0, 100.0, 140.0),
+                       "max_damping_n_s_per_m": (250.0, 320.0, 400.0, 500.0)},
+    "groundhook": {"ground_damping_n_s_per_m": (250.0, 500.0, 1000.0),
+                   "min_damping_n_s_per_m": (250.0, 300.0, 400.0)},
+    "hybrid": {"sky_share": (0.85, 0.95), "sky_damping_n_s_per_m": (1800.0, 2500.0),
+               "ground_damping_n_s_per_m": (1200.0,), "min_damping_n_s_per_m": (170.0, 200.0),
+               "max_damping_n_s_per_m": (800.0, 1500.0)},
+    "mixed-sh-add": {"min_damping_n_s_per_m": (150.0, 170.0, 190.0),
+                     "max_damping_n_s_per_m": (400.0, 500.0, 600.0),
+                     "crossover_rad_s": (7.0, 9.0, 11.0)},
+    "lqr": {"travel_weight_1_per_s4": (1.0, 3.0, 10.0),
+            "tyre_weight_1_per_s4": (100.0, 300.0, 1000.0),
+            "min_damping_n_s_per_m": (120.0, 170.0)},
 }  # fmt: skip
 
 
@@ -76,7 +81,9 @@ def tune(
         keys = ("weighted_rms_accel", "mean_harvested_power_w", "rms_dynamic_tire_load_ratio")
         return {k: float(np.mean(m[k])) for k in keys}
 
-    fixed = {c: score(FixedDamping(damping_n_s_per_m=c)) for c in FIXED_SWEEP_N_S_PER_M}
+    loads = LoadMap.of(preset).load_resistance_ohm(np.array(FIXED_SWEEP_N_S_PER_M))
+    fixed = {c: score(FixedLoad(load_resistance_ohm=float(r)))
+             for c, r in zip(FIXED_SWEEP_N_S_PER_M, loads, strict=True)}  # fmt: skip
     best_c = min(fixed, key=lambda c: fixed[c]["weighted_rms_accel"])
     floor_w = fixed[best_c]["mean_harvested_power_w"]
     laws = {}

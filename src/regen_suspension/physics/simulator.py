@@ -526,12 +526,20 @@ class QuarterCarSimulator:
                       (v.sprung_mass_kg + v.unsprung_mass_kg) for v in self.vehicles)  # fmt: skip
         return 0.99 * MAX_SUBSTEPS * DAMPING_STEP / self.config.physics_step_s * reduced / mr**2
 
-    def step(self, command: float | ArrayLike | None = None, trace: np.ndarray | None = None):
+    def step(
+        self,
+        command: float | ArrayLike | None = None,
+        trace: np.ndarray | None = None,
+        freeze_failed: bool = False,
+    ):
         """Advance all cars by one control interval holding ``command``; ``trace`` (cars,
-        substeps, channels) receives every physics sample if given."""
+        substeps, channels) receives every physics sample if given. A car that fails raises
+        (:class:`StrokeLimitError` or ``FloatingPointError``) after the others have stepped,
+        or with ``freeze_failed`` stays frozen with its ``status`` set, as in
+        :meth:`step_trusted`."""
         if self.n_cars == 0:
             raise RuntimeError("call reset() before step()")
-        if self.step_trusted(self._command(command), trace):
+        if self.step_trusted(self._command(command), trace) and not freeze_failed:
             self._raise_status()
 
     def step_trusted(self, cmd: np.ndarray, trace: np.ndarray | None = None) -> int:
@@ -617,10 +625,15 @@ class QuarterCarSimulator:
         )
 
     def run(
-        self, duration_s: float, command: float | ArrayLike | None = None, record: bool = False
+        self,
+        duration_s: float,
+        command: float | ArrayLike | None = None,
+        record: bool = False,
+        freeze_failed: bool = False,
     ) -> tuple[RunSums, dict[str, np.ndarray] | None]:
         """Step a whole number of control intervals covering ``duration_s`` at a fixed
-        command; optionally record every physics sample (channels :data:`TRACE_NAMES`)."""
+        command; optionally record every physics sample (channels :data:`TRACE_NAMES`);
+        ``freeze_failed`` as in :meth:`step`."""
         if not (math.isfinite(duration_s) and duration_s > 0):
             raise ValueError(f"duration_s must be finite and > 0; got {duration_s}")
         steps = math.ceil(duration_s / self.config.control_interval_s - 1e-9)
@@ -628,7 +641,7 @@ class QuarterCarSimulator:
         traces = np.empty((self.n_cars, steps * n_sub, N_TRACE)) if record else None
         block = np.empty((self.n_cars, n_sub, N_TRACE)) if record else None
         for k in range(steps):
-            self.step(command, block)
+            self.step(command, block, freeze_failed)
             if record:
                 traces[:, k * n_sub : (k + 1) * n_sub] = block
         channels = None
