@@ -3,6 +3,7 @@ round trip, and the refusals."""
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from regen_suspension.experiments import tuning
@@ -33,7 +34,7 @@ def test_the_tuned_point_is_the_least_a_w_with_no_less_harvest(tmp_path, monkeyp
     law = result["laws"]["skyhook-on-off"]
     assert law["gains"] == {"min_damping_n_s_per_m": chosen.min_damping_n_s_per_m,
                             "max_damping_n_s_per_m": chosen.max_damping_n_s_per_m}  # fmt: skip
-    assert law["grid_points"] == 4
+    assert law["points"] == len(scores) - 2 >= 4  # the grid, then steps past its edges
     path = tuning.write_baselines(result, tmp_path / "baselines.yaml")
     assert tuning.load_baselines(path) == {"skyhook-on-off": law["gains"]}
     assert "disjoint from the evaluation" in path.read_text()
@@ -46,3 +47,25 @@ def test_unknown_laws_are_refused(tmp_path):
     bad.write_text("laws:\n  sky:\n    gains: {}\n")
     with pytest.raises(ValueError, match="unknown laws"):
         tuning.load_baselines(bad)
+
+
+def test_the_search_steps_past_a_grid_edge_to_an_interior_optimum():
+    from regen_suspension.agents.controllers import SkyhookOnOff
+
+    calls = []
+
+    def bowl(gains):  # least a_w at floor 60, ceiling 900; harvest grows with the floor
+        calls.append(gains)
+        a_w = np.log(gains["min_damping_n_s_per_m"] / 60) ** 2
+        a_w += np.log(gains["max_damping_n_s_per_m"] / 900) ** 2
+        return {"weighted_rms_accel": a_w, "mean_harvested_power_w": gains["min_damping_n_s_per_m"]}
+
+    grid = {"min_damping_n_s_per_m": (200.0, 300.0), "max_damping_n_s_per_m": (400.0, 600.0)}
+    result = tuning.search_gains(SkyhookOnOff, grid, bowl, floor_w=0.0)
+    gains = result["gains"]
+    assert gains["max_damping_n_s_per_m"] == pytest.approx(900.0)  # 400 -> 600 -> 900: found
+    assert gains["min_damping_n_s_per_m"] < 100.0 and result["at_grid_edge"] == []
+    assert result["feasible"] and result["points"] == len(calls)
+    # a harvest floor: the least a_w among the points that meet it
+    floored = tuning.search_gains(SkyhookOnOff, grid, bowl, floor_w=150.0)
+    assert floored["gains"]["min_damping_n_s_per_m"] >= 150.0

@@ -50,6 +50,80 @@ GRIDS: dict[str, dict[str, tuple[float, ...]]] = {
 }  # fmt: skip
 
 
+MAX_ROUNDS = 8
+
+
+def _beyond(edge: float, neighbour: float, name: str) -> float | None:
+    """The next value past a grid's edge: a geometric step (the edge's own ratio) for a
+    positive gain, an arithmetic one clipped to [0, 1] for a share; None at a bound."""
+    if name.endswith("share"):
+        value = min(1.0, max(0.0, edge + (edge - neighbour)))
+        return None if value == edge else value
+    if edge <= 0.0 or neighbour <= 0.0:
+        return None
+    return edge * edge / neighbour
+
+
+def search_gains(
+    law: type,
+    grid: dict[str, tuple[float, ...]],
+    evaluate: Callable[[dict[str, float]], dict[str, float]],
+    floor_w: float,
+) -> dict[str, Any]:
+    """The grid, then a local search on its lattice: up to :data:`MAX_ROUNDS` rounds that try,
+    from the best point, each gain at its neighbouring values (one gain at a time), a gain at
+    an edge one grid step beyond it (so an optimum at an edge is searched past it), until the
+    best point stays. The best point is the least
+    a_w of those with no less harvest than ``floor_w`` (or of all, marked infeasible);
+    combinations the law refuses (a floor above the ceiling) are skipped."""
+    from pydantic import ValidationError
+
+    points: dict[tuple[float, ...], dict[str, float]] = {}
+
+    def visit(gains: dict[str, float]) -> None:
+        key = tuple(gains[g] for g in grid)
+        if key in points:
+            return
+        try:
+            law(**gains)
+        except ValidationError:
+            return
+        points[key] = evaluate(gains)
+
+    def best() -> tuple[dict[str, float], dict[str, float], bool]:
+        feasible = {k: m for k, m in points.items() if m["mean_harvested_power_w"] >= floor_w}
+        pool = feasible or points
+        key = min(pool, key=lambda k: pool[k]["weighted_rms_accel"])
+        return dict(zip(grid, key, strict=True)), pool[key], bool(feasible)
+
+    for values in itertools.product(*grid.values()):
+        visit(dict(zip(grid, values, strict=True)))
+    tried = {g: sorted(values) for g, values in grid.items()}
+
+    def at_edge(gains: dict[str, float]) -> list[str]:
+        return [g for g, v in tried.items() if len(v) > 1 and gains[g] in (v[0], v[-1])]
+
+    for _ in range(MAX_ROUNDS):
+        start, _, _ = best()
+        for g, values in tried.items():
+            if len(values) < 2:
+                continue  # a fixed gain
+            i = values.index(start[g])
+            if i == 0 and (new := _beyond(values[0], values[1], g)) is not None:
+                values.insert(0, new)
+                i = 1
+            if i == len(values) - 1 and (new := _beyond(values[-1], values[-2], g)) is not None:
+                values.append(new)
+            for j in (i - 1, i + 1):
+                if 0 <= j < len(values):
+                    visit({**start, g: values[j]})
+        if best()[0] == start:
+            break
+    gains, metrics, feasible = best()
+    return {"gains": gains, "tuning_metrics": metrics, "feasible": feasible,
+            "points": len(points), "at_grid_edge": at_edge(gains)}  # fmt: skip
+
+
 def _roads(road_class: str, speed_m_s: float, seconds: float, seeds: int) -> list:
     road = IsoRoad(road_class=road_class)
     return [road.profile(speed_m_s * seconds, np.random.default_rng(TUNING_SEED_BASE + s))
@@ -88,16 +162,14 @@ def tune(
     floor_w = fixed[best_c]["mean_harvested_power_w"]
     laws = {}
     for name, grid in grids.items():
-        points = []
-        for values in itertools.product(*grid.values()):
-            gains = dict(zip(grid, values, strict=True))
-            points.append((gains, score(CONTROLLERS[name](**gains))))
+
+        def evaluate(gains: dict[str, float], name: str = name) -> dict[str, float]:
+            metrics = score(CONTROLLERS[name](**gains))
             if progress:
                 progress(f"{name} {gains}")
-        feasible = [p for p in points if p[1]["mean_harvested_power_w"] >= floor_w]
-        gains, metrics = min(feasible or points, key=lambda p: p[1]["weighted_rms_accel"])
-        laws[name] = {"gains": gains, "tuning_metrics": metrics, "feasible": bool(feasible),
-                      "grid_points": len(points)}  # fmt: skip
+            return metrics
+
+        laws[name] = search_gains(CONTROLLERS[name], grid, evaluate, floor_w)
     return {
         "cell": {"rsa_preset": rsa_preset, "vehicle": vehicle, "road_class": road_class,
                  "speed_m_s": speed_m_s, "duration_s": duration_s, "warmup_s": warmup_s},
@@ -125,6 +197,7 @@ def write_baselines(result: dict[str, Any], path: Path) -> Path:
         "tuning": {**{k: v for k, v in result.items() if k != "laws"},
                    "version": meta["version"], "git_commit": meta["git_commit"]},
         "laws": {name: {"gains": law["gains"], "feasible": law["feasible"],
+                        "points": law["points"], "at_grid_edge": law["at_grid_edge"],
                         "tuning_metrics": law["tuning_metrics"]}
                  for name, law in result["laws"].items()},
     }  # fmt: skip
