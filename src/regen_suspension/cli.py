@@ -301,6 +301,48 @@ def tune(out_file: Path, seeds: int) -> None:
 
 
 @main.command()
+@click.argument("spec_file", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
+              help="Folder for the result set (default: the spec's folder); replaced as a set, "
+              "the spec, README and saved units in it are kept.")  # fmt: skip
+@click.option("--workers", type=click.IntRange(min=1, max=64), default=None,
+              help="Processes (default: the spec's workers).")  # fmt: skip
+@click.option("--no-progress", is_flag=True, help="No progress bar.")
+def benchmark(spec_file: Path, out_dir: Path | None, workers: int | None, no_progress: bool):
+    """Run a study: every controller of SPEC_FILE (experiments/<study>/experiment.yaml) on
+    every road class, speed and road seed; tidy tables, a summary with 95 % intervals and
+    paired differences to each cell's best fixed load, Markdown and figures. An interrupted
+    run resumes: saved controllers are not run again."""
+    from tqdm import tqdm
+
+    from .config import ConfigFileError
+    from .experiments.benchmark import load_spec, run_benchmark, units
+    from .experiments.benchmark_report import write_results
+    from .provenance import OutputLocationError, check_output_folder
+
+    try:
+        spec = load_spec(spec_file)
+        out_dir = spec_file.parent if out_dir is None else out_dir
+        check_output_folder(out_dir)
+    except (ConfigFileError, OutputLocationError) as error:
+        raise click.UsageError(str(error)) from None
+    bar = tqdm(total=len(units(spec)), desc=spec.name, unit="controller", disable=no_progress)
+
+    def advance(unit, computed: bool) -> None:
+        bar.set_postfix_str(f"{unit.label}{'' if computed else ' (saved)'}")
+        bar.update()
+
+    with bar:
+        runs = run_benchmark(spec, out_dir, workers=workers, on_unit=advance)
+    result = write_results(runs, spec, out_dir)
+    for b in result["best_fixed_load"]:
+        click.echo(f"class {b['road_class']} {b['speed_m_s']:g} m/s: best fixed load "
+                   f"{b['damping_n_s_per_m']:g} N s/m, a_w {b['weighted_rms_accel']:.4f}, "
+                   f"{b['mean_harvested_power_w']:.2f} W")  # fmt: skip
+    click.echo(f"results in {out_dir}/ (summary.md, summary.csv, runs.parquet, figures)")
+
+
+@main.command()
 @_out_option("experiments/rsa_sensitivity", "README.md, results.json and tornado.png")
 @_seconds_per_road_option()
 @click.option("--roads", type=click.IntRange(min=2, max=64), default=4, show_default=True,

@@ -74,7 +74,9 @@ class FixedLoad(Controller):
 
     commands: ClassVar = "load"
     reads: ClassVar = "sensors"
-    load_resistance_ohm: float = Field(ge=0, description="R_L (ohm), 0 short, inf open")
+    load_resistance_ohm: float = Field(
+        ge=0, allow_inf_nan=True, description="R_L (ohm), 0 short, inf open (NaN refused)"
+    )
 
     def command(self, m: Measurements, state: ControllerState) -> np.ndarray:
         return np.full(m.stroke_m.shape, self.load_resistance_ohm)

@@ -9,6 +9,7 @@ gains (``agents/baselines.yaml``, ``regen-suspension tune``); ``params`` overrid
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -73,14 +74,22 @@ class EvaluateSpec(FrozenModel):
 def build_law(spec: EvaluateSpec):
     """The controller the spec names with its gains, or the passive plant
     (:func:`resolve_law`)."""
-    return resolve_law(spec.controller, spec.params, spec.sensors, spec.tuned)
+    nominal = RSA_PRESETS[spec.rsa_preset]().nominal_load_resistance_ohm
+    return resolve_law(spec.controller, spec.params, spec.sensors, spec.tuned, nominal)
 
 
-def resolve_law(controller: str, params: dict, sensors: bool = False, tuned: bool = True):
+def resolve_law(
+    controller: str,
+    params: dict,
+    sensors: bool = False,
+    tuned: bool = True,
+    nominal_load_ohm: float | None = None,
+):
     """A law by its CLI name with its gains: the tuned ones (``agents/baselines.yaml``) unless
     ``tuned`` is false, then ``params`` over them; validated (an unknown or bad gain is an
-    error naming it). The passive plants ``passive`` (``damping_n_s_per_m``) and
-    ``hydraulic`` (no params) are absorbers, not controllers."""
+    error naming it). ``fixed-load`` without a load is the preset's nominal
+    (``nominal_load_ohm``). The plants ``passive`` (``damping_n_s_per_m``) and ``hydraulic``
+    (no params) are absorbers, not controllers."""
     if controller in PASSIVE and sensors:
         raise ValueError(f"the {controller} absorber is passive: it reads no sensors")
     if controller == "passive":
@@ -93,6 +102,10 @@ def resolve_law(controller: str, params: dict, sensors: bool = False, tuned: boo
             raise ValueError(f"the hydraulic absorber takes no params; got {sorted(params)}")
         return passive_absorber("hydraulic")
     gains = dict(params)
+    if controller == "fixed-load" and "load_resistance_ohm" not in gains:
+        if nominal_load_ohm is None:
+            raise ValueError("fixed-load needs load_resistance_ohm (no preset's nominal here)")
+        gains["load_resistance_ohm"] = nominal_load_ohm
     if tuned:
         gains = {**load_baselines().get(controller, {}), **gains}
     law = CONTROLLERS[controller](**gains)
@@ -100,10 +113,12 @@ def resolve_law(controller: str, params: dict, sensors: bool = False, tuned: boo
 
 
 def describe_law(name: str, law) -> dict[str, Any]:
-    """The resolved law as JSON: its name, class and every gain."""
+    """The resolved law as strict JSON: its name, class and every gain (an infinite one, an
+    open circuit, as the string "inf")."""
+    gains = {k: "inf" if v == math.inf else v for k, v in law.model_dump(mode="json").items()}
     if name in PASSIVE:
-        return {"absorber": name, **law.model_dump(mode="json")}
-    return {"name": name, "class": type(law).__name__, **law.model_dump(mode="json")}
+        return {"absorber": name, **gains}
+    return {"name": name, "class": type(law).__name__, **gains}
 
 
 def evaluate(spec: EvaluateSpec) -> dict[str, Any]:

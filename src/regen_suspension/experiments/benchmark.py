@@ -1,0 +1,398 @@
+"""The comfort-vs-energy benchmark: controllers x road classes x speeds x road seeds
+(``regen-suspension benchmark experiments/<study>/experiment.yaml``).
+
+Every controller runs on the same roads: road seed k of class X is
+``IsoRoad(road_class=X).profile(..., np.random.default_rng(k))``, the road ``simulate --seed k``
+drives (the classes share the seed's phases, scaled). A controller entry is one unit of work:
+all its cells (class x speed) and seeds in one batched rollout, the fastest layout (a batch of
+150 cars runs about four times faster per car than one of 10), saved atomically under
+``<out>/.units/`` by a key of everything its result depends on (the resolved law, the cells,
+the window, the presets, the package's sources). A run that is interrupted or extended (one
+more law) runs only the units that are not saved; the result set (tables, figures,
+provenance) is then replaced as a whole. The fixed-load sweep is a unit per load: each the
+constant load resistance whose damping at the static stroke is the sweep's value (its damping
+varies with the stroke, like any fixed resistance's).
+
+The summary, tables and figures are :mod:`.benchmark_report`'s.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import multiprocessing
+import os
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from pydantic import Field, field_validator, model_validator
+
+from ..agents.closed_loop import passive_rollout, rollout, trace_rollout
+from ..agents.controllers import CONTROLLERS, FixedLoad
+from ..config import FrozenModel, load_model_file
+from ..physics import limits
+from ..physics.load_map import LoadMap
+from ..physics.presets import RSA_PRESETS, VEHICLES, RsaPresetName, VehicleName
+from ..physics.road import IsoRoad, RoadClass
+from ..provenance import check_output_folder, dumps, provenance, write_atomic
+from .evaluate import PASSIVE, describe_law, resolve_law
+from .tuning import TUNING_SEED_BASE
+
+#: Road seeds a benchmark may not use: the tuning roads' (``default_rng(1000 + s)``).
+TUNING_SEEDS = range(TUNING_SEED_BASE, TUNING_SEED_BASE + 64)
+#: The per-run columns before the metrics (``simulate``'s names, then ``failure_code``).
+KEY_COLUMNS = ("label", "controller", "fixed_damping_n_s_per_m", "road_class", "speed_m_s",
+               "seed")  # fmt: skip
+UNITS_FOLDER = ".units"
+
+
+def fixed_label(damping_n_s_per_m: float) -> str:
+    """The label of a fixed-load sweep point."""
+    return f"fixed {damping_n_s_per_m:g}"
+
+
+def _parse_seeds(value: Any) -> Any:
+    """'FIRST-LAST' (inclusive) as the CLI writes seeds, or a list."""
+    if isinstance(value, str):
+        low, sep, high = value.partition("-")
+        try:
+            return tuple(range(int(low), int(high) + 1)) if sep else (int(low),)
+        except ValueError:
+            raise ValueError(f"{value!r}: give 'FIRST-LAST' or a list of integers") from None
+    return value
+
+
+class ControllerEntry(FrozenModel):
+    """One law (or passive plant) of a study, with its gains over the tuned ones."""
+
+    controller: str = Field(description="a name of agents.controllers.CONTROLLERS or a plant")
+    label: str | None = Field(None, min_length=1, description="its name in the tables")
+    params: dict[str, float | str] = Field(default_factory=dict, description="gains")
+    sensors: bool = Field(False, description="a full-state law on sensors (estimator)")
+    tuned: bool = Field(True, description="start from agents/baselines.yaml's gains")
+
+    @field_validator("controller")
+    @classmethod
+    def _known(cls, name: str) -> str:
+        if name not in CONTROLLERS and name not in PASSIVE:
+            valid = ", ".join([*PASSIVE, *CONTROLLERS])
+            raise ValueError(f"unknown controller {name!r}; valid: {valid}")
+        return name
+
+    @model_validator(mode="after")
+    def _buildable(self):
+        self.law(nominal_load_ohm=1.0)  # a bad gain is an error here, named by the entry
+        return self
+
+    def law(self, nominal_load_ohm: float):
+        """The resolved law or plant (``fixed-load`` without a load: the preset's nominal)."""
+        return resolve_law(self.controller, self.params, self.sensors, self.tuned,
+                           nominal_load_ohm)  # fmt: skip
+
+    @property
+    def name(self) -> str:
+        """The label, by default the controller's name (``-sensors`` on sensors)."""
+        return self.label or self.controller + ("-sensors" if self.sensors else "")
+
+
+class TraceSpec(FrozenModel):
+    """Time traces of chosen entries on one road (seconds into the stationary window)."""
+
+    labels: tuple[str, ...] = Field(min_length=1, description="entries; 'best-fixed' allowed")
+    road_class: RoadClass = "C"
+    speed_m_s: float = 20.0
+    seed: int = 0
+    start_s: float = Field(10.0, ge=0)
+    seconds: float = Field(4.0, gt=0, le=60)
+
+
+class BenchmarkSpec(FrozenModel):
+    """A study of controllers on ISO 8608 roads (SI units): every entry on every class,
+    speed and road seed, metrics over ``duration_s`` after a discarded ``warmup_s``."""
+
+    name: str = Field(min_length=1)
+    question: str = Field(min_length=1, description="what the study answers")
+    rsa_preset: RsaPresetName = "vehicle_v1"
+    vehicle: VehicleName = "passenger_v1"
+    road_classes: tuple[RoadClass, ...] = Field(min_length=1)
+    speeds_m_s: tuple[float, ...] = Field(min_length=1)
+    seeds: tuple[int, ...] = Field(min_length=2, description="road seeds (simulate's)")
+    duration_s: float = Field(gt=0, le=600)
+    warmup_s: float = Field(5.0, ge=0, le=60)
+    fixed_loads_n_s_per_m: tuple[float, ...] = Field(
+        min_length=3, description="the fixed-load sweep: static-stroke dampings, increasing"
+    )
+    controllers: tuple[ControllerEntry, ...] = ()
+    trace: TraceSpec | None = None
+    workers: int = Field(1, ge=1, le=64, description="processes (one unit each at a time)")
+
+    @field_validator("seeds", mode="before")
+    @classmethod
+    def _seed_range(cls, value: Any) -> Any:
+        return _parse_seeds(value)
+
+    @field_validator("road_classes")
+    @classmethod
+    def _distinct_classes(cls, value: tuple[str, ...]) -> tuple[str, ...]:
+        if len(set(value)) != len(value):
+            raise ValueError(f"road classes must be distinct; got {list(value)}")
+        return value
+
+    @field_validator("speeds_m_s")
+    @classmethod
+    def _speeds(cls, value: tuple[float, ...]) -> tuple[float, ...]:
+        for k, speed in enumerate(value):
+            limits.check_speed(speed, f"speeds_m_s[{k}]")
+        if len(set(value)) != len(value):
+            raise ValueError(f"speeds must be distinct; got {list(value)}")
+        return value
+
+    @field_validator("seeds")
+    @classmethod
+    def _seeds(cls, value: tuple[int, ...]) -> tuple[int, ...]:
+        if len(set(value)) != len(value) or min(value) < 0:
+            raise ValueError(f"seeds must be distinct and >= 0; got {list(value)}")
+        tuning = sorted(set(value) & set(TUNING_SEEDS))
+        if tuning:
+            raise ValueError(
+                f"seeds {tuning} are tuning roads (default_rng({TUNING_SEEDS.start} + s), "
+                "agents/baselines.yaml); evaluation roads must be disjoint from them"
+            )
+        return value
+
+    @field_validator("fixed_loads_n_s_per_m")
+    @classmethod
+    def _sweep(cls, value: tuple[float, ...]) -> tuple[float, ...]:
+        if not all(np.isfinite(value)) or min(value) <= 0 or list(value) != sorted(set(value)):
+            raise ValueError(f"must be finite, > 0 and strictly increasing; got {list(value)}")
+        return value
+
+    @model_validator(mode="after")
+    def _consistent(self):
+        labels = [fixed_label(c) for c in self.fixed_loads_n_s_per_m]
+        labels += [entry.name for entry in self.controllers]
+        repeated = sorted({label for label in labels if labels.count(label) > 1})
+        if repeated:
+            raise ValueError(f"entry labels must be unique; repeated: {repeated} (give label:)")
+        if self.trace is not None:
+            self._check_trace(self.trace, labels)
+        return self
+
+    def _check_trace(self, trace: TraceSpec, labels: list[str]) -> None:
+        unknown = sorted(set(trace.labels) - {*labels, "best-fixed"})
+        if unknown:
+            raise ValueError(f"trace.labels: {unknown} are not entries; valid: {labels}")
+        for field, value, allowed in (("road_class", trace.road_class, self.road_classes),
+                                      ("speed_m_s", trace.speed_m_s, self.speeds_m_s),
+                                      ("seed", trace.seed, self.seeds)):  # fmt: skip
+            if value not in allowed:
+                raise ValueError(f"trace.{field}={value!r} is not in the study: {list(allowed)}")
+        if trace.start_s + trace.seconds > self.duration_s:
+            raise ValueError(
+                f"trace: start_s + seconds = {trace.start_s + trace.seconds:g} s is beyond the "
+                f"window's duration_s={self.duration_s:g} s"
+            )
+
+    @property
+    def cells(self) -> list[tuple[str, float]]:
+        """(class, speed) in table order."""
+        return [(c, v) for c in self.road_classes for v in self.speeds_m_s]
+
+
+def load_spec(path: Path) -> BenchmarkSpec:
+    """The study's ``experiment.yaml``; every error names the file, line and field."""
+    return load_model_file(BenchmarkSpec, path)
+
+
+# -- units of work ------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Unit:
+    """One entry over every cell and seed: one batched rollout."""
+
+    label: str
+    controller: str
+    law: Any  # a Controller, or a passive absorber
+    fixed_damping_n_s_per_m: float | None = None
+
+    def describe(self) -> dict[str, Any]:
+        return describe_law(self.controller, self.law)
+
+
+def units(spec: BenchmarkSpec) -> list[Unit]:
+    """The fixed-load sweep, then the entries, in table order."""
+    preset = RSA_PRESETS[spec.rsa_preset]()
+    load_map = LoadMap.of(preset)
+    sweep = [
+        Unit(fixed_label(c), "fixed-load", FixedLoad(load_resistance_ohm=float(r)), c)
+        for c, r in zip(spec.fixed_loads_n_s_per_m,
+                        load_map.load_resistance_ohm(np.array(spec.fixed_loads_n_s_per_m)),
+                        strict=True)
+    ]  # fmt: skip
+    nominal = preset.nominal_load_resistance_ohm
+    return sweep + [Unit(e.name, e.controller, e.law(nominal)) for e in spec.controllers]
+
+
+def _sources_digest() -> str:
+    """A hash of the package's Python sources: what a saved unit's numbers depend on."""
+    package = Path(__file__).resolve().parent.parent
+    digest = hashlib.sha256()
+    for path in sorted(package.rglob("*.py")):
+        digest.update(str(path.relative_to(package)).encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+def _window(spec: BenchmarkSpec) -> dict[str, Any]:
+    return {k: getattr(spec, k) for k in ("rsa_preset", "vehicle", "road_classes", "speeds_m_s",
+                                          "seeds", "duration_s", "warmup_s")}  # fmt: skip
+
+
+def unit_key(spec: BenchmarkSpec, unit: Unit, sources: str) -> str:
+    """What a unit's result depends on, hashed: its law, the study's cells and window, the
+    package version and sources."""
+    from .. import __version__
+
+    record = {"law": unit.describe(), "label": unit.label, "window": _window(spec),
+              "version": __version__, "sources": sources}  # fmt: skip
+    return hashlib.sha256(dumps(record).encode()).hexdigest()[:20]
+
+
+def _roads(spec: BenchmarkSpec) -> tuple[list, np.ndarray, list[tuple[str, float, int]]]:
+    """Every cell's roads (class-major, then speed, then seed) with the cars' speeds."""
+    roads, speeds, index = [], [], []
+    length_s = spec.warmup_s + spec.duration_s + 1.0
+    for road_class, speed in spec.cells:
+        road = IsoRoad(road_class=road_class)
+        for seed in spec.seeds:
+            roads.append(road.profile(speed * length_s, np.random.default_rng(seed)))
+            speeds.append(speed)
+            index.append((road_class, speed, seed))
+    return roads, np.array(speeds), index
+
+
+def run_unit(spec: BenchmarkSpec, unit: Unit):
+    """One unit's rows (a DataFrame): one per class, speed and seed; a car that failed has
+    NaN metrics and its ``failure_code``."""
+    import pandas as pd
+
+    roads, speeds, index = _roads(spec)
+    vehicle = VEHICLES[spec.vehicle]
+    window = (roads, speeds, spec.duration_s, spec.warmup_s)
+    if unit.controller in PASSIVE:
+        metrics = passive_rollout(unit.law, vehicle, *window, failures="record")
+    else:
+        metrics = rollout(RSA_PRESETS[spec.rsa_preset](), vehicle, unit.law, *window,
+                          failures="record")  # fmt: skip
+    fixed = np.nan if unit.fixed_damping_n_s_per_m is None else unit.fixed_damping_n_s_per_m
+    rows = pd.DataFrame(index, columns=["road_class", "speed_m_s", "seed"])
+    rows.insert(0, "fixed_damping_n_s_per_m", fixed)
+    rows.insert(0, "controller", unit.controller)
+    rows.insert(0, "label", unit.label)
+    for name in sorted(metrics):
+        rows[name] = metrics[name]
+    return rows
+
+
+def _save(rows, path: Path) -> None:
+    buffer = io.BytesIO()
+    rows.to_parquet(buffer, index=False)
+    write_atomic(path, buffer.getvalue())
+
+
+def _load(path: Path):
+    import pandas as pd
+
+    try:
+        return pd.read_parquet(path)
+    except Exception:  # a damaged cache file is recomputed, never trusted
+        return None
+
+
+def run_benchmark(
+    spec: BenchmarkSpec,
+    out_dir: Path,
+    workers: int | None = None,
+    on_unit: Callable[[Unit, bool], None] | None = None,
+):
+    """Run every unit not yet saved in ``out_dir/.units`` (``workers`` processes, default the
+    spec's) and return all rows in table order. ``on_unit(unit, computed)`` is called as
+    each unit is available (saved before, or computed and saved now)."""
+    import pandas as pd
+
+    out_dir = Path(out_dir)
+    check_output_folder(out_dir)
+    cache = out_dir / UNITS_FOLDER
+    cache.mkdir(parents=True, exist_ok=True)
+    sources = _sources_digest()
+    work = units(spec)
+    paths = {u.label: cache / f"{unit_key(spec, u, sources)}.parquet" for u in work}
+    rows = {u.label: _load(paths[u.label]) if paths[u.label].exists() else None for u in work}
+    for unit in work:
+        if rows[unit.label] is not None and on_unit:
+            on_unit(unit, False)
+    todo = [u for u in work if rows[u.label] is None]
+
+    def finished(unit: Unit, result) -> None:
+        _save(result, paths[unit.label])
+        rows[unit.label] = result
+        if on_unit:
+            on_unit(unit, True)
+
+    workers = spec.workers if workers is None else workers
+    if workers <= 1 or len(todo) <= 1:
+        for unit in todo:
+            finished(unit, run_unit(spec, unit))
+    else:
+        _run_pool(spec, todo, min(workers, len(todo)), finished)
+    keep = {p.name for p in paths.values()}
+    for stale in cache.glob("*.parquet"):  # units of older specs or sources
+        if stale.name not in keep:
+            stale.unlink()
+    return pd.concat([rows[u.label] for u in work], ignore_index=True)
+
+
+def _run_pool(spec: BenchmarkSpec, todo: list[Unit], workers: int, finished) -> None:
+    """Units in worker processes (spawned: numba's compiled code and threads do not survive
+    a fork cleanly); an interruption cancels what has not started."""
+    context = multiprocessing.get_context("spawn")
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=context)
+    try:
+        futures = {pool.submit(run_unit, spec, unit): unit for unit in todo}
+        for future in as_completed(futures):
+            finished(futures[future], future.result())
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def traces(spec: BenchmarkSpec, best_fixed: dict[tuple[str, float], str]) -> dict[str, dict]:
+    """The time traces the spec asks for (``trace``), per label: channel -> samples."""
+    if spec.trace is None:
+        return {}
+    trace = spec.trace
+    by_label = {u.label: u for u in units(spec)}
+    road = IsoRoad(road_class=trace.road_class).profile(
+        trace.speed_m_s * (spec.warmup_s + spec.duration_s + 1.0),
+        np.random.default_rng(trace.seed),
+    )
+    out = {}
+    for label in trace.labels:
+        name = best_fixed[(trace.road_class, trace.speed_m_s)] if label == "best-fixed" else label
+        unit = by_label[name]
+        if unit.controller in PASSIVE:
+            continue  # no load to trace; the traces compare load controllers
+        out[name] = trace_rollout(RSA_PRESETS[spec.rsa_preset](), VEHICLES[spec.vehicle],
+                                  unit.law, road, trace.speed_m_s, trace.start_s, trace.seconds,
+                                  spec.warmup_s)  # fmt: skip
+    return out
+
+
+def benchmark_provenance(spec: BenchmarkSpec) -> dict[str, Any]:
+    """The resolved spec (every entry's resolved law and the sweep's loads), version, commit."""
+    resolved = spec.model_dump(mode="json")
+    resolved["units"] = [{"label": u.label, "law": u.describe()} for u in units(spec)]
+    resolved["cpu_count"] = os.cpu_count()
+    return provenance(resolved)
