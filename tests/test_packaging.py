@@ -9,7 +9,9 @@ virtual environment and running the whole suite there (Python 3.11):
 
 with floors.txt: numpy==2.0.0 scipy==1.13.0 numba==0.60.0 pydantic==2.6.0 click==8.1.0
 matplotlib==3.8.4 pyyaml==6.0 gymnasium==1.1.0 stable-baselines3==2.6.0 torch==2.13.0
-pytest==8.0.0 ruff==0.8.0 import-linter==2.0 hypothesis==6.100.0 (one a line).
+pytest==8.0.0 ruff==0.8.0 import-linter==2.0 hypothesis==6.100.0 (one a line). The benchmark's
+pandas==2.2.2 pyarrow==16.1.0 tqdm==4.66.0 were checked the same way with the benchmark, evaluate
+and tuning tests (2026-12-13).
 """
 
 from __future__ import annotations
