@@ -174,3 +174,37 @@ def test_the_lqr_gain_is_optimal_for_its_design_model():
     rng = np.random.default_rng(4)
     for _ in range(20):
         assert cost(k_opt * (1 + 0.05 * rng.standard_normal(4))) > best
+
+
+def test_the_tyre_deflection_from_the_accelerometers_follows_the_true_one():
+    """The sensors' LQR reads the tyre deflection from the corner's force balance: on classes B
+    to D at the nominal load its error is under 10 % of the true deflection's rms (measured
+    4-6 %); dropping the wheel's mass from the balance (a plausible slip) fails."""
+    from regen_suspension.agents.closed_loop import _simulator, measurements
+    from regen_suspension.agents.controllers import tyre_deflection_from_accelerations
+
+    sim = _simulator(PRESET, CAR, None)
+    sim.reset([IsoRoad(road_class=c).profile(600.0, np.random.default_rng(0)) for c in "BCD"], 20.0)
+    view, estimate, true, body_only = sim.kernel_view(), [], [], []
+    for k in range(1500):
+        sim.step(PRESET.nominal_load_resistance_ohm)
+        m = measurements(view, 0.01, True)
+        if k >= 200:
+            estimate.append(tyre_deflection_from_accelerations(
+                "passenger_v1", m.body_accel_m_s2, m.wheel_accel_m_s2))  # fmt: skip
+            body_only.append(-CAR.sprung_mass_kg * m.body_accel_m_s2 / CAR.tire_stiffness_n_per_m)
+            true.append(m.tyre_deflection_m)
+    estimate, true, body_only = np.array(estimate), np.array(true), np.array(body_only)
+    assert np.all((estimate - true).std(axis=0) < 0.1 * true.std(axis=0))
+    assert np.all((body_only - true).std(axis=0) > 0.3 * true.std(axis=0))
+
+
+def test_the_lqr_runs_on_sensors_and_stays_close_to_its_full_state_self():
+    from regen_suspension.agents.controllers import ClippedLqr
+
+    roads = _roads("C", range(3), 25.0)
+    law = ClippedLqr()
+    full = rollout(PRESET, CAR, law, roads, 20.0, 20.0, 3.0)
+    sensors = rollout(PRESET, CAR, SensorLaw(law=law), roads, 20.0, 20.0, 3.0)
+    ratio = sensors["weighted_rms_accel"] / full["weighted_rms_accel"]
+    assert np.all(np.abs(ratio - 1) < 0.1), ratio

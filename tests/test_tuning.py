@@ -29,8 +29,11 @@ def test_the_tuned_point_is_the_least_a_w_with_no_less_harvest(tmp_path, monkeyp
     assert result["fixed_load"]["best_damping_n_s_per_m"] == best_c
     points = [(law, m["weighted_rms_accel"].mean(), m["mean_harvested_power_w"].mean())
               for law, m in scores[2:]]  # fmt: skip
-    feasible = [p for p in points if p[2] >= floor] or points
-    chosen = min(feasible, key=lambda p: p[1])[0]
+    feasible = [p for p in points if p[2] >= floor]
+    # feasibility first: the least a_w that meets the floor, else the least shortfall
+    chosen = (
+        min(feasible, key=lambda p: p[1])[0] if feasible else max(points, key=lambda p: p[2])[0]
+    )
     law = result["laws"]["skyhook-on-off"]
     assert law["gains"] == {"min_damping_n_s_per_m": chosen.min_damping_n_s_per_m,
                             "max_damping_n_s_per_m": chosen.max_damping_n_s_per_m}  # fmt: skip
@@ -69,3 +72,17 @@ def test_the_search_steps_past_a_grid_edge_to_an_interior_optimum():
     # a harvest floor: the least a_w among the points that meet it
     floored = tuning.search_gains(SkyhookOnOff, grid, bowl, floor_w=150.0)
     assert floored["gains"]["min_damping_n_s_per_m"] >= 150.0
+    # none feasible: the search climbs towards the floor (the least shortfall), not to least a_w
+    wide = {**grid, "max_damping_n_s_per_m": (2000.0, 3000.0)}
+    unreachable = tuning.search_gains(SkyhookOnOff, wide, bowl, floor_w=1e6)
+    assert not unreachable["feasible"]
+    assert unreachable["gains"]["min_damping_n_s_per_m"] > 1000.0
+    # another objective: the groundhook's tyre load
+    other = tuning.search_gains(
+        SkyhookOnOff,
+        grid,
+        lambda g: {**bowl(g), "tyre": g["max_damping_n_s_per_m"]},
+        floor_w=0.0,
+        objective="tyre",
+    )
+    assert other["gains"]["max_damping_n_s_per_m"] < 400.0

@@ -30,6 +30,8 @@ controllers:
   - controller: mixed-sh-add
     sensors: true
   - controller: lqr
+  - controller: lqr
+    sensors: true
   - controller: passive
     params: {damping_n_s_per_m: 1200}
   - controller: hydraulic

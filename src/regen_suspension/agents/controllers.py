@@ -273,19 +273,39 @@ def _wheel_velocity(controller: Controller, m: Measurements) -> np.ndarray:
 
 class SensorLaw(Controller):
     """A full-state law on sensors only: the body velocity from the accelerometer
-    (:class:`BodyVelocityEstimator`), the wheel's as that less the measured deflection rate."""
+    (:class:`BodyVelocityEstimator`), the wheel's as that less the measured deflection rate,
+    and (for the LQR) the tyre's deflection from the corner's force balance: the tyre carries
+    the dynamic load of both masses, ``-k_t (z_u - z_r) = m_s a_s + m_u a_u`` (the design
+    vehicle's masses; its tyre damping and the mount's node, which moves with the body, left
+    out)."""
 
     reads: ClassVar = "sensors"
-    law: Skyhook | SkyhookOnOff | Groundhook | Hybrid | MixedSkyhookAdd
+    law: Skyhook | SkyhookOnOff | Groundhook | Hybrid | MixedSkyhookAdd | ClippedLqr
     estimator: BodyVelocityEstimator = Field(default_factory=BodyVelocityEstimator)
+
+    def start(self, n_cars: int) -> ControllerState:
+        return self.law.start(n_cars)
 
     def command(self, m: Measurements, state: ControllerState) -> np.ndarray:
         v_s = self.estimator.update(state, m.body_accel_m_s2, m.dt_s)
-        estimated = Measurements(
-            **{**m.__dict__, "body_velocity_m_s": v_s,
-               "wheel_velocity_m_s": v_s - m.deflection_rate_m_s}
-        )  # fmt: skip
-        return self.law.command(estimated, state)
+        estimated = {"body_velocity_m_s": v_s, "wheel_velocity_m_s": v_s - m.deflection_rate_m_s}
+        if isinstance(self.law, ClippedLqr):
+            estimated["tyre_deflection_m"] = tyre_deflection_from_accelerations(
+                self.law.vehicle, m.body_accel_m_s2, m.wheel_accel_m_s2
+            )
+        return self.law.command(Measurements(**{**m.__dict__, **estimated}), state)
+
+
+def tyre_deflection_from_accelerations(
+    vehicle: str, body_accel_m_s2: np.ndarray, wheel_accel_m_s2: np.ndarray
+) -> np.ndarray:
+    """``z_u - z_r`` (m, 0 at static equilibrium) of the named corner from its two
+    accelerometers (:class:`SensorLaw`)."""
+    from ..physics.presets import VEHICLES
+
+    car = VEHICLES[vehicle]
+    dynamic_load = car.sprung_mass_kg * body_accel_m_s2 + car.unsprung_mass_kg * wheel_accel_m_s2
+    return -dynamic_load / car.tire_stiffness_n_per_m
 
 
 #: The laws by the names the CLI will take (issue 9); the passive dampers are plants, not laws.

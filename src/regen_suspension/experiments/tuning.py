@@ -51,6 +51,9 @@ GRIDS: dict[str, dict[str, tuple[float, ...]]] = {
 
 
 MAX_ROUNDS = 8
+#: What each law is tuned to minimize at no less harvest than the comfort-best fixed load: a_w,
+#: but the groundhook serves the wheel (tuned for comfort it degenerates to a fixed damping).
+OBJECTIVES = {"groundhook": "rms_dynamic_tire_load_ratio"}
 
 
 def _beyond(edge: float, neighbour: float, name: str) -> float | None:
@@ -69,13 +72,14 @@ def search_gains(
     grid: dict[str, tuple[float, ...]],
     evaluate: Callable[[dict[str, float]], dict[str, float]],
     floor_w: float,
+    objective: str = "weighted_rms_accel",
 ) -> dict[str, Any]:
     """The grid, then a local search on its lattice: up to :data:`MAX_ROUNDS` rounds that try,
     from the best point, each gain at its neighbouring values (one gain at a time), a gain at
     an edge one grid step beyond it (so an optimum at an edge is searched past it), until the
-    best point stays. The best point is the least
-    a_w of those with no less harvest than ``floor_w`` (or of all, marked infeasible);
-    combinations the law refuses (a floor above the ceiling) are skipped."""
+    best point stays. The best point has the least ``objective`` of those with no less harvest
+    than ``floor_w``; with none, the least shortfall (marked infeasible). Combinations the
+    law refuses (a floor above the ceiling) are skipped."""
     from pydantic import ValidationError
 
     points: dict[tuple[float, ...], dict[str, float]] = {}
@@ -91,10 +95,14 @@ def search_gains(
         points[key] = evaluate(gains)
 
     def best() -> tuple[dict[str, float], dict[str, float], bool]:
+        # feasibility first (Deb's rules): among feasible points the least objective, else
+        # the least harvest shortfall, so that the search walks towards the feasible region
         feasible = {k: m for k, m in points.items() if m["mean_harvested_power_w"] >= floor_w}
-        pool = feasible or points
-        key = min(pool, key=lambda k: pool[k]["weighted_rms_accel"])
-        return dict(zip(grid, key, strict=True)), pool[key], bool(feasible)
+        if feasible:
+            key = min(feasible, key=lambda k: feasible[k][objective])
+        else:
+            key = max(points, key=lambda k: points[k]["mean_harvested_power_w"])
+        return dict(zip(grid, key, strict=True)), points[key], bool(feasible)
 
     for values in itertools.product(*grid.values()):
         visit(dict(zip(grid, values, strict=True)))
@@ -169,12 +177,15 @@ def tune(
                 progress(f"{name} {gains}")
             return metrics
 
-        laws[name] = search_gains(CONTROLLERS[name], grid, evaluate, floor_w)
+        objective = OBJECTIVES.get(name, "weighted_rms_accel")
+        laws[name] = {**search_gains(CONTROLLERS[name], grid, evaluate, floor_w, objective),
+                      "objective": objective}  # fmt: skip
     return {
         "cell": {"rsa_preset": rsa_preset, "vehicle": vehicle, "road_class": road_class,
                  "speed_m_s": speed_m_s, "duration_s": duration_s, "warmup_s": warmup_s},
         "tuning_seeds": f"numpy default_rng({TUNING_SEED_BASE} + s), s = 0..{seeds - 1}",
-        "objective": "least mean a_w at no less mean harvest than the comfort-best fixed load",
+        "objective": "least mean a_w (groundhook: rms dynamic tyre load) at no less mean "
+        "harvest than the comfort-best fixed load; if no point meets it, the least shortfall",
         "fixed_load": {"best_damping_n_s_per_m": best_c, **fixed[best_c]},
         "laws": laws,
     }  # fmt: skip
@@ -197,7 +208,8 @@ def write_baselines(result: dict[str, Any], path: Path) -> Path:
         "tuning": {**{k: v for k, v in result.items() if k != "laws"},
                    "version": meta["version"], "git_commit": meta["git_commit"]},
         "laws": {name: {"gains": law["gains"], "feasible": law["feasible"],
-                        "points": law["points"], "at_grid_edge": law["at_grid_edge"],
+                        "objective": law["objective"], "points": law["points"],
+                        "at_grid_edge": law["at_grid_edge"],
                         "tuning_metrics": law["tuning_metrics"]}
                  for name, law in result["laws"].items()},
     }  # fmt: skip
