@@ -208,3 +208,16 @@ def test_a_trace_is_the_rollouts_run_on_that_road():
     part = trace_rollout(preset, car, law, road, 20.0, 1.0, 0.5, 0.5)
     assert np.array_equal(part["body_accel_m_s2"], whole["body_accel_m_s2"][1000:1500])
     assert np.all(part["load_resistance_ohm"] > 0)
+
+
+def test_worker_processes_give_the_sequential_table_and_the_cli_writes_the_set(tmp_path):
+    sequential = _study(tmp_path / "one")
+    runs = B.run_benchmark(sequential, tmp_path / "one")
+    spec = _study(tmp_path / "two")
+    pooled = B.run_benchmark(spec, tmp_path / "two", workers=2)
+    pd.testing.assert_frame_equal(runs, pooled, check_exact=True)
+    result = CliRunner().invoke(main, ["benchmark", str(tmp_path / "two" / "experiment.yaml"),
+                                       "--no-progress"])  # fmt: skip
+    assert result.exit_code == 0, result.output
+    assert "class C 20 m/s: best fixed load" in result.output
+    assert {p.name for p in (tmp_path / "two").iterdir()} >= set(R.OUTPUTS)

@@ -45,8 +45,10 @@ GRIDS: dict[str, dict[str, tuple[float, ...]]] = {
                      "max_damping_n_s_per_m": (400.0, 500.0, 600.0),
                      "crossover_rad_s": (7.0, 9.0, 11.0)},
     "lqr": {"travel_weight_1_per_s4": (1.0, 3.0, 10.0),
-            "tyre_weight_1_per_s4": (100.0, 300.0, 1000.0),
-            "min_damping_n_s_per_m": (120.0, 170.0)},
+            "tyre_weight_1_per_s4": (1.0, 10.0, 100.0),
+            "force_weight_1_per_kg2": (1e-7, 1e-6),
+            "min_damping_n_s_per_m": (170.0, 240.0),
+            "max_damping_n_s_per_m": (500.0, 800.0, 1500.0)},
 }  # fmt: skip
 
 
