@@ -13,9 +13,10 @@ speeds_m_s: [10, 20, 30]
 seeds: 0-9
 duration_s: 60
 warmup_s: 5
-# constant loads, each named by the wheel damping it gives at the static stroke (N s/m);
-# about sqrt(2) apart, from well below class A's optimum to near short circuit (3930)
-fixed_loads_n_s_per_m: [35, 50, 70, 100, 140, 200, 280, 400, 560, 800, 1100, 1600, 2300, 3200]
+# constant loads, each named by the wheel damping it gives at the static stroke (N s/m), 0 the
+# open circuit; about sqrt(2) apart from 35 to 2300 (class E at 30 m/s needs 1600), denser
+# below 35 where classes A and B find their optimum
+fixed_loads_n_s_per_m: [0, 10, 20, 35, 50, 70, 100, 140, 200, 280, 400, 560, 800, 1100, 1600, 2300]
 controllers:
   - controller: fixed-load
     label: nominal
@@ -27,8 +28,6 @@ controllers:
   - controller: groundhook
   - controller: hybrid
   - controller: mixed-sh-add
-  - controller: mixed-sh-add
-    sensors: true
   - controller: lqr
   - controller: lqr
     sensors: true
@@ -42,4 +41,4 @@ trace:
   seed: 0
   start_s: 20
   seconds: 4
-workers: 2
+workers: 1

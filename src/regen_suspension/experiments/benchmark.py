@@ -51,8 +51,8 @@ UNITS_FOLDER = ".units"
 
 
 def fixed_label(damping_n_s_per_m: float) -> str:
-    """The label of a fixed-load sweep point."""
-    return f"fixed {damping_n_s_per_m:g}"
+    """The label of a fixed-load sweep point ("open circuit" at 0)."""
+    return f"fixed {damping_n_s_per_m:g}" if damping_n_s_per_m > 0 else "open circuit"
 
 
 def _parse_seeds(value: Any) -> Any:
@@ -124,7 +124,8 @@ class BenchmarkSpec(FrozenModel):
     duration_s: float = Field(gt=0, le=600)
     warmup_s: float = Field(5.0, ge=0, le=60)
     fixed_loads_n_s_per_m: tuple[float, ...] = Field(
-        min_length=3, description="the fixed-load sweep: static-stroke dampings, increasing"
+        min_length=3,
+        description="the fixed-load sweep: static-stroke dampings, increasing (0: open circuit)",
     )
     controllers: tuple[ControllerEntry, ...] = ()
     trace: TraceSpec | None = None
@@ -167,8 +168,8 @@ class BenchmarkSpec(FrozenModel):
     @field_validator("fixed_loads_n_s_per_m")
     @classmethod
     def _sweep(cls, value: tuple[float, ...]) -> tuple[float, ...]:
-        if not all(np.isfinite(value)) or min(value) <= 0 or list(value) != sorted(set(value)):
-            raise ValueError(f"must be finite, > 0 and strictly increasing; got {list(value)}")
+        if not all(np.isfinite(value)) or min(value) < 0 or list(value) != sorted(set(value)):
+            raise ValueError(f"must be finite, >= 0 and strictly increasing; got {list(value)}")
         return value
 
     @model_validator(mode="after")
@@ -355,11 +356,22 @@ def run_benchmark(
     return pd.concat([rows[u.label] for u in work], ignore_index=True)
 
 
+def _share_cores(threads: int) -> None:
+    """A worker's initializer: its share of the cores for numba's parallel kernel (a batch
+    of many cars already runs on every core; workers that each took all would fight)."""
+    import numba
+
+    numba.set_num_threads(threads)
+
+
 def _run_pool(spec: BenchmarkSpec, todo: list[Unit], workers: int, finished) -> None:
     """Units in worker processes (spawned: numba's compiled code and threads do not survive
-    a fork cleanly); an interruption cancels what has not started."""
+    a fork cleanly), the cores shared among them; an interruption cancels what has not
+    started."""
     context = multiprocessing.get_context("spawn")
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=context)
+    threads = max(1, (os.cpu_count() or 1) // workers)
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=context,
+                               initializer=_share_cores, initargs=(threads,))  # fmt: skip
     try:
         futures = {pool.submit(run_unit, spec, unit): unit for unit in todo}
         for future in as_completed(futures):

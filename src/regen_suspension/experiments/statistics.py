@@ -39,11 +39,14 @@ def paired_difference(base: np.ndarray, other: np.ndarray) -> dict[str, float]:
 
 
 def best_damping(damping: np.ndarray, a_w: np.ndarray) -> float:
-    """The damping (N s/m) of least a_w: a parabola in log damping through the sweep's best
-    point and its neighbours (the best point itself at an end of the sweep)."""
+    """The damping (N s/m) of least a_w: the vertex of a parabola in log damping through the
+    sweep's best point and its neighbours, kept between them (the best point itself at an
+    end of the sweep or next to a zero damping, an open circuit, which has no logarithm)."""
     j = int(np.argmin(a_w))
-    if j in (0, len(a_w) - 1):
+    if j in (0, len(a_w) - 1) or damping[j - 1] <= 0:
         return float(damping[j])
     x = np.log(damping[j - 1 : j + 2])
     a, b, _ = np.polyfit(x, a_w[j - 1 : j + 2], 2)
-    return float(np.exp(-b / (2 * a)))
+    if a <= 0:  # ties (flat): no vertex
+        return float(damping[j])
+    return float(np.clip(np.exp(-b / (2 * a)), damping[j - 1], damping[j + 1]))
