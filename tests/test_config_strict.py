@@ -17,6 +17,7 @@ import regen_suspension
 from regen_suspension.agents.controllers import FixedDamping, FixedLoad, SensorLaw, Skyhook
 from regen_suspension.config import ConfigFileError, FrozenModel, load_model_file, read_yaml
 from regen_suspension.envs.spec import QuarterCarEnvConfig, load_env_config, spec_path
+from regen_suspension.experiments.benchmark import BenchmarkSpec, ControllerEntry, TraceSpec
 from regen_suspension.experiments.evaluate import EvaluateSpec
 from regen_suspension.experiments.simulate import SimulateSpec
 from regen_suspension.physics.machine import SIEMENS_1FT7044
@@ -48,6 +49,12 @@ def instances() -> list[FrozenModel]:
     roots.append(SIEMENS_1FT7044)  # the datasheet the v1 preset rewinds
     roots += [FixedLoad(load_resistance_ohm=0.3), FixedDamping(damping_n_s_per_m=300.0),
               SensorLaw(law=Skyhook()), EvaluateSpec(controller="skyhook")]  # fmt: skip
+    roots.append(BenchmarkSpec(
+        name="s", question="q", road_classes=("C",), speeds_m_s=(20.0,), seeds=(0, 1),
+        duration_s=5.0, fixed_loads_n_s_per_m=(100.0, 200.0, 400.0),
+        controllers=(ControllerEntry(controller="skyhook", sensors=True),),
+        trace=TraceSpec(labels=("skyhook-sensors",), start_s=1.0, seconds=2.0),
+    ))  # fmt: skip
     for model in all_models():
         with contextlib.suppress(ValidationError):  # needs arguments: reached via the presets
             roots.append(model())

@@ -79,7 +79,7 @@ def test_v1_nominal_load_sets_the_reference_damping_and_the_rotor_follows_t_mech
 
     preset = vehicle_rsa_v1()
     lm = LoadMap.of(preset)
-    assert float(lm.damping_n_s_per_m(preset.nominal_load_resistance_ohm)) == pytest.approx(1200)
+    assert float(lm.damping_n_s_per_m(preset.nominal_load_resistance_ohm)) == pytest.approx(400)
     c_sc = float(lm.short_circuit_damping_n_s_per_m())
     assert c_sc == pytest.approx(3928, rel=1e-3)
     # b_rotor = c_sc T_mech: the rotor's inertance at the wheel over the machine's

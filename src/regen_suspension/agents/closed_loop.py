@@ -69,9 +69,10 @@ def _window_metrics(sim: QuarterCarSimulator, failures: Failures) -> dict[str, n
     sums = sim.sums()
     metrics = {**ride_metrics_from_sums(sums), **energy_metrics_from_sums(sums)}
     if failures == "record":
-        failed = sim.status != FAILURE_NONE
+        status = sim.kernel_view().status
+        failed = status != FAILURE_NONE
         metrics = {name: np.where(failed, np.nan, value) for name, value in metrics.items()}
-        metrics["failure_code"] = sim.status.copy()
+        metrics["failure_code"] = status.copy()
     return metrics
 
 
@@ -84,6 +85,7 @@ def _drive(
     sim: QuarterCarSimulator,
     load_map: LoadMap,
     controller: Controller,
+    dt: float,
     warmup_steps: int,
     steps: int,
     freeze_failed: bool,
@@ -92,8 +94,7 @@ def _drive(
     """The closed loop: ``warmup_steps`` control intervals, a restart of the statistics, then
     ``steps`` more. ``on_step(k, load)`` may return a trace block for step k's samples."""
     view = sim.kernel_view()
-    state = controller.start(sim.n_cars)
-    dt = sim.config.control_interval_s
+    state = controller.start(view.state.shape[0])
     full_state = controller.reads == "full_state"
     for k in range(warmup_steps + steps):
         if k == warmup_steps:
@@ -124,9 +125,9 @@ def rollout(
     _check_window(duration_s, warmup_s)
     sim = _simulator(preset, vehicle, config)
     sim.reset(list(roads), speeds_m_s)
-    dt = sim.config.control_interval_s
-    _drive(sim, LoadMap.of(preset), controller, round(warmup_s / dt), round(duration_s / dt),
-           failures == "record")  # fmt: skip
+    dt = (config or SimulationConfig()).control_interval_s
+    _drive(sim, LoadMap.of(preset), controller, dt, round(warmup_s / dt),
+           round(duration_s / dt), failures == "record")  # fmt: skip
     return _window_metrics(sim, failures)
 
 
@@ -149,10 +150,11 @@ def trace_rollout(
         raise ValueError(f"start_s={start_s} must be >= 0 (seconds into the window)")
     sim = _simulator(preset, vehicle, config)
     sim.reset([road], speed_m_s)
-    dt = sim.config.control_interval_s
+    config = config or SimulationConfig()
+    dt = config.control_interval_s
     warmup_steps = round(warmup_s / dt)
     first, count = warmup_steps + round(start_s / dt), round(seconds / dt)
-    n_sub = sim.config.substeps
+    n_sub = config.substeps
     samples = np.empty((count, n_sub, N_TRACE))
     loads = np.empty((count, n_sub))
 
@@ -162,8 +164,8 @@ def trace_rollout(
         loads[k - first] = load[0]
         return samples[k - first][np.newaxis]
 
-    _drive(sim, LoadMap.of(preset), controller, warmup_steps, first + count - warmup_steps,
-           False, on_step)  # fmt: skip
+    _drive(sim, LoadMap.of(preset), controller, dt, warmup_steps,
+           first + count - warmup_steps, False, on_step)  # fmt: skip
     channels = {name: samples[:, :, j].ravel() for j, name in enumerate(TRACE_NAMES)}
     channels["time_s"] = channels["time_s"] - warmup_s  # seconds into the window
     return {**channels, "load_resistance_ohm": loads.ravel()}

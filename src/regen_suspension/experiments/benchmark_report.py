@@ -166,6 +166,49 @@ def cell_table(summary, road_class: str, speed: float) -> str:
     return "\n".join(lines)
 
 
+def speed_table(summary, spec: BenchmarkSpec, speed: float) -> str:
+    """Every entry against each class's best fixed load at one speed, entry rows and class
+    columns: Δa_w (%) / Δharvest (W) / Δtyre load (%), paired means (the intervals are in
+    the per-entry tables)."""
+    head = "| entry | " + " | ".join(f"class {c}" for c in spec.road_classes) + " |"
+    lines = [head, "|---|" + "---:|" * len(spec.road_classes)]
+    rows = summary[summary["speed_m_s"] == speed].set_index(["label", "road_class"])
+    for label in _entries(summary):
+        cells = []
+        for road_class in spec.road_classes:
+            r = rows.loc[(label, road_class)]
+            if not np.isfinite(r["d_aw_pct"]):
+                cells.append("failed")
+                continue
+            cells.append(f"{r['d_aw_pct']:+.1f} / {r['d_harvest_w']:+.1f} / "
+                         f"{r['d_tyre_pct']:+.1f}")  # fmt: skip
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def readme_tables(out_dir: Path) -> str:
+    """The tables a study's README quotes, rebuilt from its result set (``summary.csv``,
+    ``provenance.json``): the best fixed load per cell and, per speed, every entry against
+    it. A test compares them with the README's copy."""
+    import json
+
+    import pandas as pd
+
+    out_dir = Path(out_dir)
+    summary = pd.read_csv(out_dir / "summary.csv")
+    meta = json.loads((out_dir / "provenance.json").read_text())
+    spec = BenchmarkSpec.model_validate(
+        {k: v for k, v in meta["config"].items() if k in BenchmarkSpec.model_fields}
+    )
+    parts = ["Best fixed load per cell (N s/m at the static stroke; its refined optimum): a_w, "
+             "harvest.\n", best_fixed_table(meta["best_fixed_load"], spec) + "\n"]  # fmt: skip
+    for speed in spec.speeds_m_s:
+        parts += [f"At {speed:g} m/s, against each class's best fixed load: Δa_w (%) / "
+                  "Δharvest (W) / Δtyre load (%), paired means over the roads.\n",
+                  speed_table(summary, spec, speed) + "\n"]  # fmt: skip
+    return "\n".join(parts)
+
+
 def summary_markdown(summary, best: list[dict], spec: BenchmarkSpec, meta: dict) -> str:
     laws = _entries(summary)
     seeds = f"{spec.seeds[0]}-{spec.seeds[-1]}" if list(spec.seeds) == list(

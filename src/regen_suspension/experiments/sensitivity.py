@@ -3,7 +3,7 @@
 On classes B-D at 20 m/s, the v1 preset on its corner (``vehicle_v1`` on ``passenger_v1``) and
 one variant per uncertain parameter: each variant changes one parameter and runs on the same
 roads (paired), at a fixed-load sweep of wheel dampings (N s/m at mid-stroke, mapped to loads
-by each variant's own LoadMap) that includes the nominal 1200 N s/m. Reported per class: a_w,
+by each variant's own LoadMap) that includes the nominal 400 N s/m. Reported per class: a_w,
 net harvest (battery power) and the rms dynamic tyre load at the nominal load, as relative
 changes against the baseline with 95 % confidence intervals over the roads (t, paired), and the
 best fixed load (the damping of least a_w, by a parabola in log damping through the best sweep
@@ -29,6 +29,7 @@ from ..physics.presets import (
     DRAG_VISCOUS_SHARE,
     MOUNT_STIFFNESS_N_PER_M,
     TYRE_DAMPING_N_S_PER_M,
+    V1_NOMINAL_DAMPING_N_S_PER_M,
     VEHICLES,
     RsaPreset,
     vehicle_rsa_v1,
@@ -41,9 +42,9 @@ from .statistics import best_damping, paired_change
 
 CLASSES = ("B", "C", "D")
 SPEED_M_S = 20.0
-#: the fixed-load sweep (N s/m at the wheel, mid-stroke); 1200 is the nominal load
+#: the fixed-load sweep (N s/m at the wheel, mid-stroke); it includes the preset's nominal load
 DAMPINGS_N_S_PER_M = (50.0, 100.0, 170.0, 250.0, 400.0, 700.0, 1200.0, 2000.0, 3000.0)
-NOMINAL_DAMPING_N_S_PER_M = 1200.0
+NOMINAL_DAMPING_N_S_PER_M = V1_NOMINAL_DAMPING_N_S_PER_M
 #: road seeds: numpy SeedSequence entropy [ROAD_STREAM, class index, road index]
 ROAD_STREAM = 80
 OUTPUT_FILES = ("README.md", "results.json", "tornado.png")
@@ -276,7 +277,8 @@ def sensitivity_markdown(result: dict[str, Any]) -> str:
         f"{result['speed_m_s']:g} m/s, {result['roads_per_class']} roads x "
         f"{result['duration_s']:g} s per class (seeds {result['road_seeds']}), each variant "
         "changing one parameter on the same roads. Changes are paired on the roads against the "
-        "baseline, mean and 95 % t-interval over the roads, at the nominal 1200 N s/m. Best "
+        "baseline, mean and 95 % t-interval over the roads, at the nominal "
+        f"{NOMINAL_DAMPING_N_S_PER_M:g} N s/m. Best "
         "fixed load: the wheel damping of least a_w over the sweep (<= or >= where it is the "
         "sweep's end) "
         f"{', '.join(f'{d:g}' for d in result['dampings_n_s_per_m'])} N s/m (mid-stroke), "

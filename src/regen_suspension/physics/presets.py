@@ -27,6 +27,12 @@ VEHICLES: dict[str, QuarterCar] = {"passenger": QuarterCar()}
 
 #: Linear damper of the reference quarter car, at the wheel (N s/m).
 REFERENCE_DAMPING_N_S_PER_M = 1200.0
+#: The v1 RSA's nominal load: the one whose damping at the static stroke is this (N s/m). The
+#: comfort-vs-energy study (experiments/comfort_vs_energy) measured the best fixed load at
+#: 35-800 N s/m over classes B-D at 10-30 m/s; 400 costs least comfort across them (a_w 6.8 %
+#: above each cell's best on average, 11 % at worst) and harvests more on class C than the
+#: reference damper's 1200, which cost 31 % (road holding is what 1200 buys).
+V1_NOMINAL_DAMPING_N_S_PER_M = 400.0
 
 
 @dataclass(frozen=True)
@@ -176,10 +182,9 @@ def vehicle_rsa_v1() -> RsaPreset:
     installation = Installation(motion_ratio=0.8)
     from .load_map import LoadMap  # it reads presets: imported here, not at the top
 
-    # nominal: the reference damper's 1200 N s/m at the wheel, mid-stroke (the legacy 0.3 ohm
-    # gives 1180 N s/m with its 0.95 stages)
+    # nominal: the comfort-vs-energy study's compromise load (V1_NOMINAL_DAMPING_N_S_PER_M)
     nominal = float(
-        LoadMap(absorber, installation).load_resistance_ohm(REFERENCE_DAMPING_N_S_PER_M)
+        LoadMap(absorber, installation).load_resistance_ohm(V1_NOMINAL_DAMPING_N_S_PER_M)
     )
     return RsaPreset(
         absorber,
