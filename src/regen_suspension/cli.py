@@ -316,7 +316,7 @@ def benchmark(spec_file: Path, out_dir: Path | None, workers: int | None, no_pro
     from tqdm import tqdm
 
     from .config import ConfigFileError
-    from .experiments.benchmark import load_spec, run_benchmark, units
+    from .experiments.benchmark import load_spec, run_benchmark, units, units_folder
     from .experiments.benchmark_report import write_results
     from .provenance import OutputLocationError, check_output_folder
 
@@ -324,6 +324,7 @@ def benchmark(spec_file: Path, out_dir: Path | None, workers: int | None, no_pro
         spec = load_spec(spec_file)
         out_dir = spec_file.parent if out_dir is None else out_dir
         check_output_folder(out_dir)
+        units_folder(out_dir)
     except (ConfigFileError, OutputLocationError) as error:
         raise click.UsageError(str(error)) from None
     bar = tqdm(total=len(units(spec)), desc=spec.name, unit="controller", disable=no_progress)

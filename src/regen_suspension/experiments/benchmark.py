@@ -29,7 +29,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from pydantic import Field, field_validator, model_validator
+from pydantic import Field, ValidationInfo, field_validator, model_validator
 
 from ..agents.closed_loop import passive_rollout, rollout, trace_rollout
 from ..agents.controllers import CONTROLLERS, FixedLoad
@@ -38,7 +38,13 @@ from ..physics import limits
 from ..physics.load_map import LoadMap
 from ..physics.presets import RSA_PRESETS, VEHICLES, RsaPresetName, VehicleName
 from ..physics.road import IsoRoad, RoadClass
-from ..provenance import check_output_folder, dumps, provenance, write_atomic
+from ..provenance import (
+    OutputLocationError,
+    check_output_folder,
+    dumps,
+    provenance,
+    write_atomic,
+)
 from .evaluate import PASSIVE, describe_law, resolve_law
 from .tuning import TUNING_SEED_BASE
 
@@ -121,7 +127,7 @@ class BenchmarkSpec(FrozenModel):
     road_classes: tuple[RoadClass, ...] = Field(min_length=1)
     speeds_m_s: tuple[float, ...] = Field(min_length=1)
     seeds: tuple[int, ...] = Field(min_length=2, description="road seeds (simulate's)")
-    duration_s: float = Field(gt=0, le=600)
+    duration_s: float = Field(ge=1, le=600, description="the window (s); a_w needs seconds")
     warmup_s: float = Field(5.0, ge=0, le=60)
     fixed_loads_n_s_per_m: tuple[float, ...] = Field(
         min_length=3,
@@ -167,15 +173,19 @@ class BenchmarkSpec(FrozenModel):
 
     @field_validator("fixed_loads_n_s_per_m")
     @classmethod
-    def _sweep(cls, value: tuple[float, ...]) -> tuple[float, ...]:
+    def _sweep(cls, value: tuple[float, ...], info: ValidationInfo) -> tuple[float, ...]:
         if not all(np.isfinite(value)) or min(value) < 0 or list(value) != sorted(set(value)):
             raise ValueError(f"must be finite, >= 0 and strictly increasing; got {list(value)}")
+        if "rsa_preset" in info.data:  # each a load of the preset's (else units() fails late)
+            LoadMap.of(RSA_PRESETS[info.data["rsa_preset"]]()).load_resistance_ohm(np.array(value))
         return value
 
     @model_validator(mode="after")
     def _consistent(self):
         labels = [fixed_label(c) for c in self.fixed_loads_n_s_per_m]
         labels += [entry.name for entry in self.controllers]
+        if "best-fixed" in labels:
+            raise ValueError("the label 'best-fixed' is reserved (trace: the best fixed load)")
         repeated = sorted({label for label in labels if labels.count(label) > 1})
         if repeated:
             raise ValueError(f"entry labels must be unique; repeated: {repeated} (give label:)")
@@ -187,6 +197,10 @@ class BenchmarkSpec(FrozenModel):
         unknown = sorted(set(trace.labels) - {*labels, "best-fixed"})
         if unknown:
             raise ValueError(f"trace.labels: {unknown} are not entries; valid: {labels}")
+        passive = sorted({e.name for e in self.controllers if e.controller in PASSIVE}
+                         & set(trace.labels))  # fmt: skip
+        if passive:
+            raise ValueError(f"trace.labels: {passive} are passive plants: no load to trace")
         for field, value, allowed in (("road_class", trace.road_class, self.road_classes),
                                       ("speed_m_s", trace.speed_m_s, self.speeds_m_s),
                                       ("seed", trace.seed, self.seeds)):  # fmt: skip
@@ -313,6 +327,14 @@ def _load(path: Path):
         return None
 
 
+def units_folder(out_dir: Path) -> Path:
+    """Where ``out_dir``'s saved units go; OutputLocationError if that is not a folder."""
+    cache = Path(out_dir) / UNITS_FOLDER
+    if cache.exists() and not cache.is_dir():
+        raise OutputLocationError(f"{cache} is a file, not the folder of saved units")
+    return cache
+
+
 def run_benchmark(
     spec: BenchmarkSpec,
     out_dir: Path,
@@ -326,7 +348,7 @@ def run_benchmark(
 
     out_dir = Path(out_dir)
     check_output_folder(out_dir)
-    cache = out_dir / UNITS_FOLDER
+    cache = units_folder(out_dir)
     cache.mkdir(parents=True, exist_ok=True)
     sources = _sources_digest()
     work = units(spec)
@@ -394,8 +416,6 @@ def traces(spec: BenchmarkSpec, best_fixed: dict[tuple[str, float], str]) -> dic
     for label in trace.labels:
         name = best_fixed[(trace.road_class, trace.speed_m_s)] if label == "best-fixed" else label
         unit = by_label[name]
-        if unit.controller in PASSIVE:
-            continue  # no load to trace; the traces compare load controllers
         out[name] = trace_rollout(RSA_PRESETS[spec.rsa_preset](), VEHICLES[spec.vehicle],
                                   unit.law, road, trace.speed_m_s, trace.start_s, trace.seconds,
                                   spec.warmup_s)  # fmt: skip
