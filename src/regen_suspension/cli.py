@@ -317,7 +317,7 @@ def benchmark(spec_file: Path, out_dir: Path | None, workers: int | None, no_pro
 
     from .config import ConfigFileError
     from .experiments.benchmark import load_spec, run_benchmark, units, units_folder
-    from .experiments.benchmark_report import write_results
+    from .experiments.benchmark_report import NO_BEST, write_results
     from .provenance import OutputLocationError, check_output_folder
 
     try:
@@ -337,6 +337,9 @@ def benchmark(spec_file: Path, out_dir: Path | None, workers: int | None, no_pro
         runs = run_benchmark(spec, out_dir, workers=workers, on_unit=advance)
     result = write_results(runs, spec, out_dir)
     for b in result["best_fixed_load"]:
+        if b["label"] is None:
+            click.echo(f"class {b['road_class']} {b['speed_m_s']:g} m/s: {NO_BEST}")
+            continue
         click.echo(f"class {b['road_class']} {b['speed_m_s']:g} m/s: best fixed load "
                    f"{b['damping_n_s_per_m']:g} N s/m, a_w {b['weighted_rms_accel']:.4f}, "
                    f"{b['mean_harvested_power_w']:.2f} W")  # fmt: skip

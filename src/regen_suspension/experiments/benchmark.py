@@ -415,6 +415,8 @@ def traces(spec: BenchmarkSpec, best_fixed: dict[tuple[str, float], str]) -> dic
     out = {}
     for label in trace.labels:
         name = best_fixed[(trace.road_class, trace.speed_m_s)] if label == "best-fixed" else label
+        if name is None:
+            continue  # every fixed load failed on a road of that cell: no best one
         unit = by_label[name]
         out[name] = trace_rollout(RSA_PRESETS[spec.rsa_preset](), VEHICLES[spec.vehicle],
                                   unit.law, road, trace.speed_m_s, trace.start_s, trace.seconds,

@@ -4,7 +4,9 @@ The summary has a row per entry and cell (class x speed): each headline metric's
 its 95 % t-interval over the seeds, and the paired difference (same roads) to the cell's best
 fixed load, the sweep point of least mean a_w: a_w, tyre load and travel as relative changes
 (%), harvest in W. The best fixed load is chosen on the evaluation roads themselves, which
-favours the reference: a law's gain against it is, if anything, understated.
+favours the reference: a law's gain against it is, if anything, understated. A run that failed
+has NaN metrics, so its entry's means in that cell are NaN (and counted in ``failures``); a
+sweep point that failed on a road is neither the reference nor on the front.
 """
 
 from __future__ import annotations
@@ -27,6 +29,8 @@ DIFFERENCES = (("weighted_rms_accel", "d_aw_pct", True),
                ("rms_dynamic_tire_load_ratio", "d_tyre_pct", True),
                ("max_suspension_travel", "d_travel_pct", True))  # fmt: skip
 FIGURES = ("aw_vs_harvest.png", "aw_vs_tyre_load.png", "bars.png", "traces.png")
+#: the best fixed load of a cell where every sweep point failed on some road
+NO_BEST = "every fixed load failed on a road"
 OUTPUTS = ("runs.parquet", "runs.csv", "summary.parquet", "summary.csv", "summary.md",
            "provenance.json", *FIGURES)  # fmt: skip
 
@@ -38,6 +42,38 @@ def _front(aw: np.ndarray, harvest: np.ndarray) -> np.ndarray:
     return ~beaten.any(axis=1)
 
 
+def _mean_over_all(values) -> float:
+    """The mean over every road, NaN if a run failed (pandas' mean would skip it)."""
+    return float(np.mean(values.to_numpy()))
+
+
+def _best_fixed(fixed, road_class: str, speed: float) -> tuple[dict, dict[str, bool]]:
+    """The cell's best fixed load (module docstring; label None if every sweep point failed
+    on some road) and which sweep points are on its front."""
+    by_load = fixed.groupby("label", sort=False)
+    fixed_aw = by_load["weighted_rms_accel"].agg(_mean_over_all).dropna()
+    if fixed_aw.empty:
+        keys = ("label", "damping_n_s_per_m", "refined_damping_n_s_per_m", "at_sweep_end",
+                "weighted_rms_accel", "mean_harvested_power_w")  # fmt: skip
+        return {"road_class": road_class, "speed_m_s": speed, **dict.fromkeys(keys),
+                "front": []}, {}  # fmt: skip
+    fixed_harvest = by_load["mean_harvested_power_w"].agg(_mean_over_all)[fixed_aw.index]
+    sweep = by_load["fixed_damping_n_s_per_m"].first()[fixed_aw.index]
+    on_front = dict(zip(fixed_aw.index, _front(fixed_aw.to_numpy(), fixed_harvest.to_numpy()),
+                        strict=True))  # fmt: skip
+    ref_label = fixed_aw.idxmin()
+    j = int(np.argmin(fixed_aw.to_numpy()))
+    return {
+        "road_class": road_class, "speed_m_s": speed, "label": ref_label,
+        "damping_n_s_per_m": float(sweep[ref_label]),
+        "refined_damping_n_s_per_m": best_damping(sweep.to_numpy(), fixed_aw.to_numpy()),
+        "at_sweep_end": j in (0, len(fixed_aw) - 1),
+        "weighted_rms_accel": float(fixed_aw[ref_label]),
+        "mean_harvested_power_w": float(fixed_harvest[ref_label]),
+        "front": [float(sweep[k]) for k, v in on_front.items() if v],
+    }, on_front  # fmt: skip
+
+
 def summarize(runs, spec: BenchmarkSpec):
     """The summary table (module docstring) and the best fixed load of every cell."""
     import pandas as pd
@@ -46,25 +82,11 @@ def summarize(runs, spec: BenchmarkSpec):
     labels = list(dict.fromkeys(runs["label"]))
     for (road_class, speed), cell in runs.groupby(["road_class", "speed_m_s"], sort=False):
         cell = cell.set_index("seed")
-        fixed = cell[cell["fixed_damping_n_s_per_m"].notna()]  # the sweep
-        fixed_aw = fixed.groupby("label", sort=False)["weighted_rms_accel"].mean()
-        sweep = fixed.groupby("label", sort=False)["fixed_damping_n_s_per_m"].first()
-        ref_label = fixed_aw.idxmin()
+        reference, on_front = _best_fixed(cell[cell["fixed_damping_n_s_per_m"].notna()],
+                                          road_class, speed)  # fmt: skip
+        best.append(reference)
+        ref_label = reference["label"]
         ref = cell[cell["label"] == ref_label]
-        fixed_harvest = fixed.groupby("label", sort=False)["mean_harvested_power_w"].mean()
-        on_front = dict(zip(fixed_aw.index, _front(fixed_aw.to_numpy(),
-                                                     fixed_harvest[fixed_aw.index].to_numpy()),
-                            strict=True))  # fmt: skip
-        j = int(np.argmin(fixed_aw.to_numpy()))
-        best.append({
-            "road_class": road_class, "speed_m_s": speed, "label": ref_label,
-            "damping_n_s_per_m": float(sweep[ref_label]),
-            "refined_damping_n_s_per_m": best_damping(sweep.to_numpy(), fixed_aw.to_numpy()),
-            "at_sweep_end": j in (0, len(fixed_aw) - 1),
-            "weighted_rms_accel": float(fixed_aw[ref_label]),
-            "mean_harvested_power_w": float(fixed_harvest[ref_label]),
-            "front": [float(sweep[k]) for k, v in on_front.items() if v],
-        })  # fmt: skip
         for label in labels:
             runs_of = cell[cell["label"] == label]
             if runs_of.empty:
@@ -79,9 +101,9 @@ def summarize(runs, spec: BenchmarkSpec):
             for name in HEADLINE:
                 c = confidence(runs_of[name].to_numpy())
                 row[name], row[f"{name}_lo"], row[f"{name}_hi"] = c["mean"], *c["ci95"]
-            paired = ref.loc[runs_of.index]
             for name, column, relative in DIFFERENCES:
-                base, other = paired[name].to_numpy(), runs_of[name].to_numpy()
+                other = runs_of[name].to_numpy()
+                base = ref.loc[runs_of.index, name].to_numpy() if ref_label else other * np.nan
                 if relative:
                     d = paired_change(base, other)
                     row[column], row[f"{column}_ci"] = d["mean_pct"], d["ci95_pct"]
@@ -115,6 +137,9 @@ def best_fixed_table(best: list[dict], spec: BenchmarkSpec) -> str:
         cells = []
         for speed in spec.speeds_m_s:
             b = by_cell[(road_class, speed)]
+            if b["label"] is None:
+                cells.append(NO_BEST)
+                continue
             edge = " (sweep end)" if b["at_sweep_end"] else ""
             refined = b["refined_damping_n_s_per_m"]
             cells.append(f"{b['damping_n_s_per_m']:g}{edge} (≈{refined:.0f}): "
