@@ -31,6 +31,9 @@ BAD = [
     ({"controllers": [{"controller": "skyhook", "label": "best-fixed"}]},
      "'best-fixed' is reserved"),
     ({"duration_s": 0.004}, "duration_s: Input should be greater than or equal to 1"),
+    # refused before the range is built: "2000-3000000000" would fill the memory
+    ({"seeds": "2000-20000"}, "seeds: '2000-20000' is more than 1000 road seeds"),
+    ({"seeds": list(range(2000, 3001))}, "seeds: Tuple should have at most 1000 items"),
 ]  # fmt: skip
 
 

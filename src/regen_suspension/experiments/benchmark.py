@@ -54,6 +54,8 @@ TUNING_SEEDS = range(TUNING_SEED_BASE, TUNING_SEED_BASE + 64)
 KEY_COLUMNS = ("label", "controller", "fixed_damping_n_s_per_m", "road_class", "speed_m_s",
                "seed")  # fmt: skip
 UNITS_FOLDER = ".units"
+#: More road seeds than a study can run (each a car in every unit's batch).
+MAX_SEEDS = 1000
 
 
 def fixed_label(damping_n_s_per_m: float) -> str:
@@ -66,9 +68,12 @@ def _parse_seeds(value: Any) -> Any:
     if isinstance(value, str):
         low, sep, high = value.partition("-")
         try:
-            return tuple(range(int(low), int(high) + 1)) if sep else (int(low),)
+            first, last = int(low), int(high) if sep else int(low)
         except ValueError:
             raise ValueError(f"{value!r}: give 'FIRST-LAST' or a list of integers") from None
+        if last - first >= MAX_SEEDS:  # before building it: "0-10000000000" is a typo
+            raise ValueError(f"{value!r} is more than {MAX_SEEDS} road seeds")
+        return tuple(range(first, last + 1))
     return value
 
 
@@ -126,7 +131,8 @@ class BenchmarkSpec(FrozenModel):
     vehicle: VehicleName = "passenger_v1"
     road_classes: tuple[RoadClass, ...] = Field(min_length=1)
     speeds_m_s: tuple[float, ...] = Field(min_length=1)
-    seeds: tuple[int, ...] = Field(min_length=2, description="road seeds (simulate's)")
+    seeds: tuple[int, ...] = Field(min_length=2, max_length=MAX_SEEDS,
+                                   description="road seeds (simulate's)")  # fmt: skip
     duration_s: float = Field(ge=1, le=600, description="the window (s); a_w needs seconds")
     warmup_s: float = Field(5.0, ge=0, le=60)
     fixed_loads_n_s_per_m: tuple[float, ...] = Field(
