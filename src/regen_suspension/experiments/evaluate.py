@@ -103,8 +103,8 @@ def resolve_law(
         return passive_absorber("hydraulic")
     if sensors and CONTROLLERS[controller].reads == "sensors":
         full_state = [name for name, law in CONTROLLERS.items() if law.reads == "full_state"]
-        raise ValueError(f"{controller} reads no full state (sensors only); sensors: true is for "
-                         f"the full-state laws: {', '.join(full_state)}")  # fmt: skip
+        raise ValueError(f"{controller} reads no full state (sensors only); running on sensors "
+                         f"is for the full-state laws: {', '.join(full_state)}")  # fmt: skip
     gains = dict(params)
     if controller == "fixed-load" and "load_resistance_ohm" not in gains:
         if nominal_load_ohm is None:
