@@ -340,8 +340,10 @@ def benchmark(spec_file: Path, out_dir: Path | None, workers: int | None, no_pro
         if b["label"] is None:
             click.echo(f"class {b['road_class']} {b['speed_m_s']:g} m/s: {NO_BEST}")
             continue
-        click.echo(f"class {b['road_class']} {b['speed_m_s']:g} m/s: best fixed load "
-                   f"{b['damping_n_s_per_m']:g} N s/m, a_w {b['weighted_rms_accel']:.4f}, "
+        c = b["damping_n_s_per_m"]
+        load = "the open circuit" if c == 0 else f"{c:g} N s/m"
+        click.echo(f"class {b['road_class']} {b['speed_m_s']:g} m/s: best fixed load {load}, "
+                   f"a_w {b['weighted_rms_accel']:.4f}, "
                    f"{b['mean_harvested_power_w']:.2f} W")  # fmt: skip
     click.echo(f"results in {out_dir}/ (summary.md, summary.csv, runs.parquet, figures)")
 

@@ -81,7 +81,13 @@ class ControllerEntry(FrozenModel):
     """One law (or passive plant) of a study, with its gains over the tuned ones."""
 
     controller: str = Field(description="a name of agents.controllers.CONTROLLERS or a plant")
-    label: str | None = Field(None, min_length=1, description="its name in the tables")
+    label: str | None = Field(
+        None,
+        min_length=1,
+        max_length=40,
+        pattern=r"^\w[\w .+-]*$",
+        description="its name in the tables: letters, digits, space . + -",
+    )
     params: dict[str, float | str] = Field(default_factory=dict, description="gains")
     sensors: bool = Field(False, description="a full-state law on sensors (estimator)")
     tuned: bool = Field(True, description="start from agents/baselines.yaml's gains")
@@ -257,11 +263,18 @@ def units(spec: BenchmarkSpec) -> list[Unit]:
     return sweep + [Unit(e.name, e.controller, e.law(nominal)) for e in spec.controllers]
 
 
+#: The package's sources a unit's rows depend on (the physics, the metrics, the controllers and
+#: closed loop, the configs, the roads and laws a unit is built from); the report's code,
+#: which only reads the rows, is not among them, so a change there reuses the saved units.
+UNIT_SOURCES = ("physics/*.py", "metrics/*.py", "agents/*.py", "config.py", "_numba_cache.py",
+                "experiments/benchmark.py", "experiments/evaluate.py")  # fmt: skip
+
+
 def _sources_digest() -> str:
-    """A hash of the package's Python sources: what a saved unit's numbers depend on."""
+    """A hash of the sources a saved unit's numbers depend on (:data:`UNIT_SOURCES`)."""
     package = Path(__file__).resolve().parent.parent
     digest = hashlib.sha256()
-    for path in sorted(package.rglob("*.py")):
+    for path in sorted(p for pattern in UNIT_SOURCES for p in package.glob(pattern)):
         digest.update(str(path.relative_to(package)).encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()
