@@ -290,7 +290,10 @@ def _scatter_grid(summary, spec: BenchmarkSpec, x: str, x_label: str, meta: dict
     n_r, n_c = len(spec.speeds_m_s), len(spec.road_classes)
     fig, axes = plt.subplots(n_r, n_c, figsize=(3.4 * n_c, 3.0 * n_r), squeeze=False)
     entries = _entries(summary)
-    colours = {label: plt.cm.tab10(k % 10) for k, label in enumerate(entries)}
+    # a colour and a marker per entry: more entries than a palette has colours stay distinct
+    palette, markers = plt.cm.tab10.colors, "os^DvPX*<>"
+    style = {label: (palette[k % 10], markers[(k // 10 + k) % len(markers)])
+             for k, label in enumerate(entries)}  # fmt: skip
     for i, speed in enumerate(spec.speeds_m_s):
         for j, road_class in enumerate(spec.road_classes):
             ax = axes[i, j]
@@ -305,7 +308,8 @@ def _scatter_grid(summary, spec: BenchmarkSpec, x: str, x_label: str, meta: dict
                             xerr=[[r[x] - r[f"{x}_lo"]], [r[f"{x}_hi"] - r[x]]],
                             yerr=[[r["weighted_rms_accel"] - r["weighted_rms_accel_lo"]],
                                   [r["weighted_rms_accel_hi"] - r["weighted_rms_accel"]]],
-                            fmt="o", ms=4, color=colours[r["label"]], label=r["label"])  # fmt: skip
+                            fmt=style[r["label"]][1], ms=4, color=style[r["label"]][0],
+                            label=r["label"])  # fmt: skip
             ax.set_title(f"class {road_class}, {speed:g} m/s", fontsize=9)
             ax.tick_params(labelsize=7)
             if i == n_r - 1:

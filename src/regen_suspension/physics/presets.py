@@ -28,10 +28,9 @@ VEHICLES: dict[str, QuarterCar] = {"passenger": QuarterCar()}
 #: Linear damper of the reference quarter car, at the wheel (N s/m).
 REFERENCE_DAMPING_N_S_PER_M = 1200.0
 #: The v1 RSA's nominal load: the one whose damping at the static stroke is this (N s/m). The
-#: comfort-vs-energy study (experiments/comfort_vs_energy) measured the best fixed load at
-#: 35-800 N s/m over classes B-D at 10-30 m/s; 400 costs least comfort across them (a_w 6.8 %
-#: above each cell's best on average, 11 % at worst) and harvests more on class C than the
-#: reference damper's 1200, which cost 31 % (road holding is what 1200 buys).
+#: comfort-vs-energy study (experiments/comfort_vs_energy, README finding 7) found it the
+#: least-regret fixed load over classes B-D at 10-30 m/s; the reference damper's 1200, the
+#: nominal before, buys road holding at a large cost in comfort and some in harvest.
 V1_NOMINAL_DAMPING_N_S_PER_M = 400.0
 
 
