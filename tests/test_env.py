@@ -373,3 +373,18 @@ def test_sensor_noise_has_its_own_stream():
     obs_b, rew_b = rollout(noisy, 9, actions)
     assert np.array_equal(rew_a, rew_b)
     assert np.array_equal(obs_a[:, 1:], obs_b[:, 1:]) and not np.array_equal(obs_a, obs_b)
+
+
+def test_a_log_action_map_takes_equal_ratios_of_damping_and_needs_a_floor():
+    env = QuarterCarRSAEnv({**SHORT, "action": {"scale": "log", "min_damping_n_s_per_m": 50.0,
+                                                "max_damping_n_s_per_m": 3200.0}})  # fmt: skip
+    task = env.unwrapped.task
+    actions = np.array([-1.0, -0.5, 0.0, 0.5, 1.0])
+    damping = task._gain / (task._r_a + task.load_resistance(actions))
+    expected = 50.0 * 64.0 ** ((actions + 1) / 2)  # 50, 141, 400, 1131, 3200
+    np.testing.assert_allclose(damping, expected, rtol=1e-12)
+    assert damping[2] == pytest.approx(400.0)  # a = 0: the geometric mean
+    with pytest.raises(ValueError, match="scale 'log' needs min_damping_n_s_per_m > 0"):
+        QuarterCarRSAEnv({**SHORT, "action": {"scale": "log"}})
+    with pytest.raises(ValueError, match="scale"):
+        QuarterCarRSAEnv({**SHORT, "action": {"scale": "cubic"}})

@@ -36,11 +36,22 @@ _ROTOR, _CURRENT, _ROAD = (SENSOR_NAMES.index(n) for n in ("rotor_speed_rad_s", 
 
 @numba.njit(cache=True, error_model="numpy")
 def apply_actions(
-    raw, previous, max_change, damping_lo, damping_hi, gain, r_a, applied, load, clipped
+    raw,
+    previous,
+    max_change,
+    damping_lo,
+    damping_hi,
+    log_scale,
+    gain,
+    r_a,
+    applied,
+    load,
+    clipped,
 ):
     """Clip, rate-limit (``max_change`` per step; inf: none) and map actions to loads (ohm),
-    linear in the damping ``gain / (r_a + R_L)`` (``gain``, ``r_a``: K and R_a of the physics'
-    ``LoadMap`` at the static stroke). Returns False if an action is not finite."""
+    linear (or with ``log_scale`` logarithmic) in the damping ``gain / (r_a + R_L)``
+    (``gain``, ``r_a``: K and R_a of the physics' ``LoadMap`` at the static stroke). Returns
+    False if an action is not finite."""
     short = gain / r_a  # the short-circuit damping: load 0 exactly, not a rounding's 1e-17
     for i in range(raw.shape[0]):
         a = raw[i]
@@ -50,7 +61,10 @@ def apply_actions(
         a = min(max(a, -1.0), 1.0)
         a = previous[i] + min(max(a - previous[i], -max_change), max_change)
         applied[i] = a
-        damping = damping_lo + 0.5 * (a + 1.0) * (damping_hi - damping_lo)
+        if log_scale:
+            damping = damping_lo * (damping_hi / damping_lo) ** (0.5 * (a + 1.0))
+        else:
+            damping = damping_lo + 0.5 * (a + 1.0) * (damping_hi - damping_lo)
         if damping <= 0.0:
             load[i] = np.inf
         elif damping < short:

@@ -42,7 +42,9 @@ class QuarterCarRSAEnv(gym.Env):
     load gives at the wheel at the static stroke linearly,
     ``c(a) = c_min + (a + 1)/2 (c_max - c_min)``, with ``c_min = 0`` (open circuit) and
     ``c_max`` = the short-circuit damping ``K / R_a`` (4564 N s/m for the vehicle preset) by
-    default; the load is ``R_L = K / c - R_a``, ``K = (1 + μ) (MR r g(x0) k)^2``, with the
+    default (``action.scale: log``: ``c(a) = c_min (c_max / c_min)^((a + 1)/2)``, equal ratios
+    for equal steps, a = 0 at ``sqrt(c_min c_max)``; it needs ``c_min > 0``); the load is
+    ``R_L = K / c - R_a``, ``K = (1 + μ) (MR r g(x0) k)^2``, with the
     gear train's mesh loss ``μ = 1/η - 1`` (η its efficiency). The map, at any stroke, is
     :class:`regen_suspension.physics.load_map.LoadMap` (``env.task.load_map``). Out-of-range
     actions are clipped and flagged in ``info["action_clipped"]``; NaN or infinite actions are

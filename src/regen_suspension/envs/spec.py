@@ -76,11 +76,15 @@ RATE_LIMIT_RANGE_PER_S = (1e-2, 1e4)
 
 
 class ActionConfig(FrozenModel):
-    """Map of the action a in [-1, 1] to the load: linear in the damping the load gives at
-    the wheel at the static stroke, ``c(a) = c_min + (a + 1)/2 (c_max - c_min)``, then
+    """Map of the action a in [-1, 1] to the load through the damping the load gives at the
+    wheel at the static stroke: ``linear``, ``c(a) = c_min + (a + 1)/2 (c_max - c_min)``, or
+    ``log``, ``c(a) = c_min (c_max / c_min)^((a + 1)/2)`` (equal steps of a are equal ratios
+    of damping, and a = 0 is the geometric mean ``sqrt(c_min c_max)``: the useful band of a
+    load controller spans a decade or two, which the linear map crowds near a = -1); then
     ``R_L = K / c - R_a`` with ``K = (1 + μ) (MR r g(x0) k)^2``, μ the gears' mesh loss
     (``c = 0``: open circuit; :class:`regen_suspension.physics.load_map.LoadMap`)."""
 
+    scale: Literal["linear", "log"] = Field("linear", description="how a maps to the damping")
     min_damping_n_s_per_m: float = Field(0.0, ge=0, description="c at a = -1 (0: open)")
     max_damping_n_s_per_m: float | None = Field(
         None, gt=0, description="c at a = +1; None: the short-circuit damping"
@@ -107,6 +111,11 @@ class ActionConfig(FrozenModel):
             raise ValueError(
                 f"max_damping_n_s_per_m={high} must exceed min_damping_n_s_per_m={low} "
                 f"(the action must change the damping)"
+            )
+        if self.scale == "log" and low <= 0:
+            raise ValueError(
+                f"scale 'log' needs min_damping_n_s_per_m > 0 (got {low}): a logarithmic map "
+                "cannot reach the open circuit"
             )
         return self
 

@@ -81,6 +81,7 @@ class QuarterCarTask:
             act.min_damping_n_s_per_m,
             act.max_damping_n_s_per_m or self.short_circuit_damping,
         )
+        self._log_scale = act.scale == "log"
         if not self.damping_range[0] < self.damping_range[1] <= self.short_circuit_damping:
             raise ValueError(
                 f"action damping range {self.damping_range} N s/m must rise within the "
@@ -88,13 +89,13 @@ class QuarterCarTask:
             )
 
     def load_resistance(self, action: np.ndarray) -> np.ndarray:
-        """Load (ohm) for actions in [-1, 1]: linear in the damping ``K / (R_a + R_L)`` at
-        the static stroke (``load_map``)."""
+        """Load (ohm) for actions in [-1, 1]: linear (or logarithmic, ``action.scale``) in
+        the damping ``K / (R_a + R_L)`` at the static stroke (``load_map``)."""
         action = np.ascontiguousarray(action, dtype=np.float64)
         applied, load = np.empty_like(action), np.empty_like(action)
         clipped = np.empty(action.shape, dtype=np.bool_)
-        apply_actions(action, action.copy(), np.inf, *self.damping_range, self._gain, self._r_a,
-                      applied, load, clipped)  # fmt: skip
+        apply_actions(action, action.copy(), np.inf, *self.damping_range, self._log_scale,
+                      self._gain, self._r_a, applied, load, clipped)  # fmt: skip
         return load
 
     # -- episodes ------------------------------------------------------------------------------
@@ -206,7 +207,8 @@ class QuarterCarTask:
         raw = np.asarray(actions, dtype=np.float64).reshape(self.n_envs)
         applied, load, clipped = self._applied, self._load, self._clipped
         if not apply_actions(raw, self.prev_action, self._max_change, *self.damping_range,
-                             self._gain, self._r_a, applied, load, clipped):  # fmt: skip
+                             self._log_scale, self._gain, self._r_a, applied, load,
+                             clipped):  # fmt: skip
             raise ValueError(f"action must be finite; got {raw.tolist()}")
         failing = self.sim.step_trusted(load)
         self.prev_action[:] = applied
