@@ -1,8 +1,14 @@
-"""Gymnasium layer: ``QuarterCarRSA-v0``, its native vector env, specs and registration."""
+"""Gymnasium layer: ``QuarterCarRSA-v0`` and ``-v1``, their native vector env, specs and
+registration."""
 
 from __future__ import annotations
 
 ENV_ID = "regen_suspension/QuarterCarRSA-v0"
+#: v1: the v1 RSA on its corner, a logarithmic action map and re-weighted energy (its spec
+#: ``envs/quarter_car_rsa_v1.yaml``); v0 stays as it was (a change of results bumps the version).
+ENV_ID_V1 = "regen_suspension/QuarterCarRSA-v1"
+#: Each id's default spec (a ``config=`` given to ``gym.make`` replaces it).
+DEFAULT_SPECS = {ENV_ID: "quarter_car_rsa_v0", ENV_ID_V1: "quarter_car_rsa_v1"}
 
 
 def register_envs() -> None:
@@ -10,13 +16,15 @@ def register_envs() -> None:
     Gymnasium is installed); idempotent."""
     import gymnasium as gym
 
-    if ENV_ID in gym.registry:
-        return
-    gym.register(
-        id=ENV_ID,
-        entry_point="regen_suspension.envs.env:QuarterCarRSAEnv",
-        vector_entry_point="regen_suspension.envs.vector_env:QuarterCarRSAVectorEnv",
-    )
+    for env_id, spec in DEFAULT_SPECS.items():
+        if env_id in gym.registry:
+            continue
+        gym.register(
+            id=env_id,
+            entry_point="regen_suspension.envs.env:QuarterCarRSAEnv",
+            vector_entry_point="regen_suspension.envs.vector_env:QuarterCarRSAVectorEnv",
+            kwargs={"config": spec},
+        )
 
 
-__all__ = ["ENV_ID", "register_envs"]
+__all__ = ["DEFAULT_SPECS", "ENV_ID", "ENV_ID_V1", "register_envs"]

@@ -108,11 +108,14 @@ class QuarterCarRSAEnv(gym.Env):
 
     ## Arguments
 
-    ``gym.make("regen_suspension/QuarterCarRSA-v0", config=..., render_mode=None)``: ``config``
-    is the name of a shipped spec (the repository's ``envs/`` folder, installed with the
-    package; default ``quarter_car_rsa_v0``), a path to a YAML spec file (a ``Path``, or a
-    string ending in ``.yaml``/``.yml`` or containing a path separator), a mapping, or a
-    :class:`QuarterCarEnvConfig`. ``reset(seed=..., options=...)`` options: ``road_class``,
+    ``gym.make("regen_suspension/QuarterCarRSA-v1", config=..., overrides=...,
+    render_mode=None)``: ``config`` is the name of a shipped spec (the repository's ``envs/``
+    folder, installed with the package; each id's default: ``quarter_car_rsa_v0``,
+    ``quarter_car_rsa_v1``), a path to a YAML spec file (a ``Path``, or a string ending in
+    ``.yaml``/``.yml`` or containing a path separator), a mapping (a whole spec: omitted keys
+    take the class defaults, v0's), or a :class:`QuarterCarEnvConfig`; ``overrides`` is a
+    mapping merged onto it key by key (``{"reward": {"weights": {"energy": 0.05}}}`` changes
+    one weight of the id's spec). ``reset(seed=..., options=...)`` options: ``road_class``,
     ``speed`` (m/s, within the speed envelope of ``physics.limits``), ``road_seed`` (same road
     for every controller), ``preference``. The seed splits into independent streams for the
     road, the episode draws and the sensor noise. ``render_mode="rgb_array"`` draws the car on
@@ -120,7 +123,12 @@ class QuarterCarRSAEnv(gym.Env):
 
     ## Version History
 
-    * v0: initial version.
+    * v0: initial version (the legacy ``vehicle`` RSA on the ``passenger`` corner, the
+      action linear in the damping from the open circuit to short circuit).
+    * v1: the ``vehicle_v1`` RSA on the ``passenger_v1`` corner; the action logarithmic in
+      the damping from 50 to 3200 N s/m, a = 0 at the preset's nominal 400 N s/m; the
+      energy weight 0.019 per W, at the semi-active front's exchange rate
+      (``benchmarks/reward_exchange_rate.py``, ``docs/control.md``).
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 25}
@@ -129,10 +137,11 @@ class QuarterCarRSAEnv(gym.Env):
         self,
         config: str | os.PathLike | Mapping[str, Any] | QuarterCarEnvConfig | None = None,
         render_mode: str | None = None,
+        overrides: Mapping[str, Any] | None = None,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode {render_mode!r}; valid: rgb_array or None")
-        self.config = load_env_config(config)
+        self.config = load_env_config(config, overrides)
         self.task = QuarterCarTask(self.config, 1)
         self.action_space = ACTION_SPACE
         self.observation_space = observation_space(self.task)

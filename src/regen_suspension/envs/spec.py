@@ -311,11 +311,22 @@ def spec_path(spec: str | os.PathLike) -> Path:
 
 def load_env_config(
     spec: str | os.PathLike | Mapping[str, Any] | QuarterCarEnvConfig | None = None,
+    overrides: Mapping[str, Any] | None = None,
 ) -> QuarterCarEnvConfig:
     """A config from a shipped spec name, a path to a YAML spec, a mapping, or a config
-    (``None``: the default spec). File errors name the file and line (``ConfigFileError``)."""
-    if spec is None:
-        spec = DEFAULT_SPEC
+    (``None``: the default spec), with ``overrides`` merged onto it key by key (nested
+    mappings merged, everything else replaced) and the result validated again. File errors
+    name the file and line (``ConfigFileError``)."""
+    config = _load(DEFAULT_SPEC if spec is None else spec)
+    if overrides:
+        if not isinstance(overrides, Mapping):
+            raise TypeError(f"overrides must be a mapping of spec keys, not {type(overrides)}")
+        merged = _merge(config.model_dump(mode="python"), overrides)
+        config = QuarterCarEnvConfig.model_validate(merged)
+    return config
+
+
+def _load(spec) -> QuarterCarEnvConfig:
     if isinstance(spec, QuarterCarEnvConfig):
         return spec
     if isinstance(spec, Mapping):
@@ -325,3 +336,13 @@ def load_env_config(
     raise TypeError(
         f"spec must be a spec name, a path, a mapping or a QuarterCarEnvConfig, not {type(spec)}"
     )
+
+
+def _merge(base: dict[str, Any], overrides: Mapping[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for key, value in overrides.items():
+        if isinstance(value, Mapping) and isinstance(out.get(key), dict):
+            out[key] = _merge(out[key], value)  # e.g. one reward weight, the others kept
+        else:
+            out[key] = value
+    return out

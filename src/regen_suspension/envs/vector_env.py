@@ -58,7 +58,8 @@ AUTORESET_MODES = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)
 
 
 class QuarterCarRSAVectorEnv(VectorEnv):
-    """``num_envs`` copies of ``QuarterCarRSA-v0`` advanced by one kernel call per step."""
+    """``num_envs`` copies of ``QuarterCarRSA-v0`` (or ``-v1``: the config and overrides are
+    the single env's) advanced by one kernel call per step."""
 
     metadata: ClassVar[dict[str, Any]] = {
         "autoreset_mode": AutoresetMode.NEXT_STEP,
@@ -71,12 +72,13 @@ class QuarterCarRSAVectorEnv(VectorEnv):
         config: str | os.PathLike | Mapping[str, Any] | QuarterCarEnvConfig | None = None,
         render_mode: str | None = None,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        overrides: Mapping[str, Any] | None = None,
     ) -> None:
         if render_mode is not None:
             raise ValueError("the vector environment does not render; use the single env")
         self.autoreset_mode = _autoreset_mode(autoreset_mode)
         self.metadata = {**type(self).metadata, "autoreset_mode": self.autoreset_mode}
-        self.config = load_env_config(config)
+        self.config = load_env_config(config, overrides)
         self.num_envs = num_envs
         self.task = QuarterCarTask(self.config, num_envs)
         self.single_action_space = ACTION_SPACE

@@ -1,5 +1,6 @@
 """The statistics every study reports: means with 95 % t-intervals over road seeds, paired
-differences on the same roads, and the fixed-load optimum located in a sweep."""
+differences on the same roads, the fixed-load optimum located in a sweep, and the convex front
+of comfort against harvest that a weighted reward picks from."""
 
 from __future__ import annotations
 
@@ -50,3 +51,30 @@ def best_damping(damping: np.ndarray, a_w: np.ndarray) -> float:
     if a <= 0:  # ties (flat): no vertex
         return float(damping[j])
     return float(np.clip(np.exp(-b / (2 * a)), damping[j - 1], damping[j + 1]))
+
+
+def lower_hull(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    """The lower convex hull of a_w² over harvest, (a_w², P) points by rising harvest: the
+    points a linear reward ``-a_w² + w P`` can pick for some w >= 0 (a monotone chain)."""
+    hull: list[tuple[float, float]] = []
+    for a2, p in sorted(points, key=lambda q: (q[1], q[0])):
+        while len(hull) >= 2:
+            (a0, p0), (a1, p1) = hull[-2], hull[-1]
+            if (a1 - a0) * (p - p0) >= (a2 - a0) * (p1 - p0):  # hull[-1] above the chord
+                hull.pop()
+            else:
+                break
+        hull.append((a2, p))
+    # only the rising part: a point past the least a_w² with less harvest is never chosen
+    start = min(range(len(hull)), key=lambda k: hull[k][0])
+    return hull[start:]
+
+
+def weight_range(hull: list[tuple[float, float]], harvest_w: float) -> tuple[float, float]:
+    """The energy weights that make the first hull vertex with at least ``harvest_w`` the
+    reward's optimum: between the slopes of its two edges."""
+    k = next(k for k, (_, p) in enumerate(hull) if p >= harvest_w)
+    slope = lambda i: (hull[i + 1][0] - hull[i][0]) / (hull[i + 1][1] - hull[i][1])  # noqa: E731
+    low = slope(k - 1) if k > 0 else 0.0
+    high = slope(k) if k + 1 < len(hull) else float("inf")
+    return low, high

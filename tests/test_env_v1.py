@@ -1,0 +1,78 @@
+"""Env v1 (issue 10): its registration and spec, the action map centred on the nominal load,
+overrides merged onto an id's spec, v0 unchanged, and the convex front that justifies the
+energy weight."""
+
+from __future__ import annotations
+
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import regen_suspension  # noqa: F401  (registers the envs)
+from regen_suspension.envs import ENV_ID, ENV_ID_V1
+from regen_suspension.envs.spec import QuarterCarEnvConfig, load_env_config
+from regen_suspension.experiments.statistics import lower_hull, weight_range
+from regen_suspension.physics.load_map import LoadMap
+from regen_suspension.physics.presets import V1_NOMINAL_DAMPING_N_S_PER_M, vehicle_rsa_v1
+
+
+def _make(env_id, **kwargs):
+    with warnings.catch_warnings():  # gymnasium calls v0 out of date once v1 exists
+        warnings.simplefilter("ignore", DeprecationWarning)
+        return gym.make(env_id, **kwargs)
+
+
+def test_v1_is_its_spec_and_action_zero_is_the_nominal_load():
+    env = _make(ENV_ID_V1)
+    config = env.unwrapped.config
+    assert config == load_env_config("quarter_car_rsa_v1")
+    assert (config.rsa_preset, config.vehicle, config.action.scale) == (
+        "vehicle_v1", "passenger_v1", "log")  # fmt: skip
+    assert config.reward.weights["energy"] == 0.019
+    task = env.unwrapped.task
+    load = task.load_resistance(np.array([0.0]))[0]
+    assert load == pytest.approx(vehicle_rsa_v1().nominal_load_resistance_ohm, rel=1e-12)
+    lm = LoadMap.of(vehicle_rsa_v1())
+    assert float(lm.damping_n_s_per_m(load)) == pytest.approx(V1_NOMINAL_DAMPING_N_S_PER_M)
+    obs, _ = env.reset(seed=0)
+    obs, reward, *_ = env.step(np.array([0.0], np.float32))
+    assert np.isfinite(reward) and obs.shape == (7,)
+
+
+def test_v0_keeps_its_spec():
+    config = _make(ENV_ID).unwrapped.config
+    assert config == load_env_config("quarter_car_rsa_v0") == QuarterCarEnvConfig()
+    assert config.action.scale == "linear" and config.reward.weights["energy"] == 0.01
+
+
+def test_overrides_merge_onto_the_ids_spec_and_bad_keys_are_named():
+    env = _make(ENV_ID_V1, overrides={"reward": {"weights": {"energy": 0.05}},
+                                      "road_classes": ["B", "D"]})  # fmt: skip
+    config = env.unwrapped.config
+    assert config.reward.weights["energy"] == 0.05 and config.reward.weights["comfort"] == 1.0
+    assert config.road_classes == ("B", "D") and config.action.scale == "log"
+    vec = gym.make_vec(ENV_ID_V1, num_envs=2, vectorization_mode="vector_entry_point",
+                       overrides={"reward": {"weights": {"energy": 0.05}}})  # fmt: skip
+    assert vec.unwrapped.config == load_env_config(
+        "quarter_car_rsa_v1", {"reward": {"weights": {"energy": 0.05}}})  # fmt: skip
+    with pytest.raises(ValueError, match=r"action\.scal"):
+        _make(ENV_ID_V1, overrides={"action": {"scal": "log"}})
+    with pytest.raises(ValueError, match="unknown reward terms"):
+        _make(ENV_ID_V1, overrides={"reward": {"weights": {"harvest": 1.0}}})
+    with pytest.raises(TypeError, match="overrides must be a mapping"):
+        load_env_config("quarter_car_rsa_v1", overrides=[("a", 1)])
+
+
+def test_the_lower_hull_and_the_weights_that_pick_a_vertex():
+    # (a_w², P): the hull skips the point above the chord and the dominated low-harvest tail
+    points = [(0.70, 28.0), (0.62, 29.0), (0.625, 30.0), (0.66, 31.0), (0.65, 32.0),
+              (0.69, 33.0), (0.80, 35.0)]  # fmt: skip
+    hull = lower_hull(points)
+    assert hull == [(0.62, 29.0), (0.625, 30.0), (0.65, 32.0), (0.69, 33.0), (0.80, 35.0)]
+    low, high = weight_range(hull, 31.5)  # the first vertex with >= 31.5 W is (0.65, 32)
+    assert low == pytest.approx(0.0125) and high == pytest.approx(0.04)
+    # that vertex maximizes -a_w² + w P for w in the range, and for no w outside it
+    for w, best in ((0.02, (0.65, 32.0)), (0.004, (0.62, 29.0)), (0.06, (0.80, 35.0))):
+        assert max(points, key=lambda p: -p[0] + w * p[1]) == best
