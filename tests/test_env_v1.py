@@ -76,3 +76,24 @@ def test_the_lower_hull_and_the_weights_that_pick_a_vertex():
     # that vertex maximizes -a_w² + w P for w in the range, and for no w outside it
     for w, best in ((0.02, (0.65, 32.0)), (0.004, (0.62, 29.0)), (0.06, (0.80, 35.0))):
         assert max(points, key=lambda p: -p[0] + w * p[1]) == best
+
+
+def test_the_multi_objective_id_returns_the_reward_terms_as_a_vector():
+    from regen_suspension.envs import MO_ENV_ID_V1
+    from regen_suspension.envs.spec import REWARD_TERMS
+
+    env = _make(MO_ENV_ID_V1)
+    assert env.unwrapped.config == load_env_config("quarter_car_rsa_v1")
+    space = env.unwrapped.reward_space
+    assert space.shape == (len(REWARD_TERMS),)
+    env.reset(seed=3)
+    scalar = _make(ENV_ID_V1)
+    scalar.reset(seed=3)
+    weights = np.array([env.unwrapped.config.reward.weights[t] for t in REWARD_TERMS])
+    for action in (-0.5, 0.0, 0.7):
+        _, vector, *_, info = env.step(np.array([action], np.float32))
+        _, reward, *_ = scalar.step(np.array([action], np.float32))
+        assert vector.dtype == np.float32 and space.contains(vector)
+        assert vector[1] == np.float32(info["reward_energy"]) and info["scalar_reward"] == reward
+        # the spec's weights scalarize it back to the env's reward (float32 rounding)
+        assert float(weights @ vector.astype(np.float64)) == pytest.approx(reward, rel=1e-5)
