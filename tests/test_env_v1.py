@@ -97,3 +97,23 @@ def test_the_multi_objective_id_returns_the_reward_terms_as_a_vector():
         assert vector[1] == np.float32(info["reward_energy"]) and info["scalar_reward"] == reward
         # the spec's weights scalarize it back to the env's reward (float32 rounding)
         assert float(weights @ vector.astype(np.float64)) == pytest.approx(reward, rel=1e-5)
+
+
+def test_the_vehicle_is_a_preset_name_or_its_parameters():
+    from regen_suspension.physics.presets import VEHICLES
+
+    heavy = VEHICLES["passenger_v1"].model_dump(mode="json")
+    heavy["sprung_mass_kg"] = 1.2 * heavy["sprung_mass_kg"]
+    env = _make(ENV_ID_V1, overrides={"vehicle": heavy})
+    task = env.unwrapped.task
+    assert task.vehicle.sprung_mass_kg == pytest.approx(
+        1.2 * VEHICLES["passenger_v1"].sprung_mass_kg
+    )
+    env.reset(seed=0)
+    _, reward, *_ = env.step(np.array([0.0], np.float32))
+    assert np.isfinite(reward)
+    assert _make(ENV_ID_V1).unwrapped.task.vehicle == VEHICLES["passenger_v1"]
+    with pytest.raises(ValueError, match="vehicle"):
+        _make(ENV_ID_V1, overrides={"vehicle": {"sprung_mas_kg": 300.0}})
+    with pytest.raises(ValueError, match="vehicle"):
+        _make(ENV_ID_V1, overrides={"vehicle": "lorry"})

@@ -35,6 +35,10 @@ class QuarterCarRSAEnv(gym.Env):
     control step (10 ms; 1 kHz RK4 physics inside) the agent sets the load, trading ride comfort
     (ISO 2631-1 weighted body acceleration) against harvested energy. The physics is the
     validated batched simulator of :mod:`regen_suspension.physics`; this class orchestrates.
+    That is v0's default; v1's is the datasheet RSA (``vehicle_v1``: a 48 V PMSM, sized gears,
+    a 48 V converter and battery, §8.2) on the ``passenger_v1`` corner (tyre damping, the
+    absorber's masses, its top mount). The spec's ``vehicle`` is a corner's preset name or its
+    parameters (a mapping of :class:`~regen_suspension.physics.quarter_car.QuarterCar`).
 
     ## Action Space
 

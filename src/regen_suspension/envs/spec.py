@@ -19,6 +19,7 @@ from pydantic import Field, field_validator, model_validator
 from ..config import FrozenModel, load_model_file, shipped_folder
 from ..physics import limits
 from ..physics.presets import RsaPresetName, VehicleName
+from ..physics.quarter_car import QuarterCar
 from ..physics.road import RoadClass
 from ..physics.simulator import SimulationConfig
 
@@ -216,7 +217,9 @@ class TerminationConfig(FrozenModel):
 class QuarterCarEnvConfig(FrozenModel):
     """Everything the environment depends on (SI units)."""
 
-    vehicle: VehicleName = "passenger"
+    vehicle: VehicleName | QuarterCar = Field(
+        "passenger", description="a corner by preset name, or its parameters (QuarterCar)"
+    )
     rsa_preset: RsaPresetName = "vehicle"
     road_classes: tuple[RoadClass, ...] = Field(
         ("C",), min_length=1, description="drawn per episode"

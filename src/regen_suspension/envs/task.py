@@ -34,7 +34,8 @@ class QuarterCarTask:
         self.config = config
         self.n_envs = n_envs
         preset = RSA_PRESETS[config.rsa_preset]()
-        self.vehicle = VEHICLES[config.vehicle]
+        vehicle = config.vehicle
+        self.vehicle = VEHICLES[vehicle] if isinstance(vehicle, str) else vehicle
         self.sim = QuarterCarSimulator(
             preset.absorber, vehicle=self.vehicle, installation=preset.installation,
             config=config.simulation, battery=preset.battery,
