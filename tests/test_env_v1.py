@@ -117,3 +117,71 @@ def test_the_vehicle_is_a_preset_name_or_its_parameters():
         _make(ENV_ID_V1, overrides={"vehicle": {"sprung_mas_kg": 300.0}})
     with pytest.raises(ValueError, match="vehicle"):
         _make(ENV_ID_V1, overrides={"vehicle": "lorry"})
+
+
+RANDOM = {"randomize": {"payload_kg": [-50.0, 100.0], "tire_stiffness_scale": [0.8, 1.2]}}
+
+
+def test_the_corner_is_drawn_per_episode_and_reaches_the_physics():
+    from regen_suspension.physics.presets import VEHICLES
+    from regen_suspension.physics.quarter_car import car_kernel_parameters
+
+    base = VEHICLES["passenger_v1"]
+    env = _make(ENV_ID_V1, overrides=RANDOM)
+    task, draws = env.unwrapped.task, []
+    for episode in range(6):
+        _, info = env.reset(seed=10 + episode)
+        car = task.vehicles[0]
+        draws.append((car.sprung_mass_kg, car.tire_stiffness_n_per_m))
+        assert info["sprung_mass_kg"] == car.sprung_mass_kg
+        assert base.sprung_mass_kg - 50 <= car.sprung_mass_kg <= base.sprung_mass_kg + 100
+        assert 0.8 <= car.tire_stiffness_n_per_m / base.tire_stiffness_n_per_m <= 1.2
+        # the simulator runs that corner: its kernel row and static load
+        row = car_kernel_parameters(car, task.sim.installation)
+        assert np.array_equal(task.sim.veh[0], row)
+        assert task.sim.static_tire_load_n[0] == pytest.approx(car.static_tire_load_n)
+        _, reward, *_ = env.step(np.array([0.0], np.float32))
+        assert np.isfinite(reward)
+    assert len(set(draws)) == 6  # a new corner every episode
+    again = _make(ENV_ID_V1, overrides=RANDOM)
+    again.reset(seed=12)
+    assert again.unwrapped.task.vehicles[0].sprung_mass_kg == draws[2][0]  # seeded
+    vec = gym.make_vec(ENV_ID_V1, num_envs=3, vectorization_mode="vector_entry_point",
+                       overrides=RANDOM)  # fmt: skip
+    vec.reset(seed=0)
+    masses = [car.sprung_mass_kg for car in vec.unwrapped.task.vehicles]
+    assert len(set(masses)) == 3 and np.array_equal(
+        vec.unwrapped.task.sim.static_tire_load_n,
+        [car.static_tire_load_n for car in vec.unwrapped.task.vehicles])  # fmt: skip
+
+
+@pytest.mark.parametrize(("randomize", "message"), [
+    ({"payload_kg": [100.0, -50.0]}, "low <= high"),
+    ({"payload_kg": [-200.0, 0.0]}, r"randomize\.payload_kg .* must lie within"),
+    ({"tire_stiffness_scale": [0.2, 1.0]}, "half to twice"),
+    ({"payload": [0.0, 1.0]}, r"randomize\.payload"),
+])  # fmt: skip
+def test_bad_randomization_ranges_are_named(randomize, message):
+    with pytest.raises(ValueError, match=message):
+        load_env_config("quarter_car_rsa_v1", {"randomize": randomize})
+
+
+def test_reset_cars_checks_the_corners_it_is_given():
+    from regen_suspension.physics.presets import VEHICLES
+    from regen_suspension.physics.quarter_car import EndStops
+    from regen_suspension.physics.road import IsoRoad
+    from regen_suspension.physics.simulator import QuarterCarSimulator
+
+    preset = vehicle_rsa_v1()
+    sim = QuarterCarSimulator(preset.absorber, vehicle=VEHICLES["passenger_v1"],
+                              installation=preset.installation, battery=preset.battery)  # fmt: skip
+    road = IsoRoad(road_class="C").profile(100.0, np.random.default_rng(0))
+    sim.reset([road, road], 20.0)
+    long_travel = VEHICLES["passenger_v1"].model_copy(
+        update={"end_stops": EndStops(bump_travel_m=0.5, rebound_travel_m=0.5)})  # fmt: skip
+    with pytest.raises(ValueError, match="outside the mechanism's stroke"):
+        sim.reset_cars([0], [road], 20.0, vehicles=[long_travel])
+    with pytest.raises(ValueError, match="vehicles: 1 corners for 2 cars"):
+        sim.reset_cars([0, 1], [road, road], 20.0, vehicles=[VEHICLES["passenger_v1"]])
+    with pytest.raises(TypeError, match="must be a QuarterCar"):
+        sim.reset_cars([0], [road], 20.0, vehicles=["passenger_v1"])

@@ -38,7 +38,10 @@ class QuarterCarRSAEnv(gym.Env):
     That is v0's default; v1's is the datasheet RSA (``vehicle_v1``: a 48 V PMSM, sized gears,
     a 48 V converter and battery, §8.2) on the ``passenger_v1`` corner (tyre damping, the
     absorber's masses, its top mount). The spec's ``vehicle`` is a corner's preset name or its
-    parameters (a mapping of :class:`~regen_suspension.physics.quarter_car.QuarterCar`).
+    parameters (a mapping of :class:`~regen_suspension.physics.quarter_car.QuarterCar`);
+    ``randomize`` draws per episode a payload on the body (``payload_kg: [low, high]``, kg) and
+    a factor on the tyre's stiffness (``tire_stiffness_scale``), uniform from the episode
+    stream, reported in the reset info (``sprung_mass_kg``, ``tire_stiffness_n_per_m``).
 
     ## Action Space
 
@@ -159,8 +162,13 @@ class QuarterCarRSAEnv(gym.Env):
         return self.task.observe()[0], self._reset_info()
 
     def _reset_info(self) -> dict[str, Any]:
-        return {"road_class": self.task.road_class[0], "speed_m_s": float(self.task.speed_m_s[0]),
+        info = {"road_class": self.task.road_class[0], "speed_m_s": float(self.task.speed_m_s[0]),
                 "preference": float(self.task.preference[0])}  # fmt: skip
+        if self.config.randomize.active:
+            car = self.task.vehicles[0]
+            info["sprung_mass_kg"] = car.sprung_mass_kg
+            info["tire_stiffness_n_per_m"] = car.tire_stiffness_n_per_m
+        return info
 
     def step(self, action):
         if self._needs_reset:

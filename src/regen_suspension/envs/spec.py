@@ -208,6 +208,43 @@ class RewardConfig(FrozenModel):
         return {term: float(weights.get(term, 0.0)) for term in REWARD_TERMS}
 
 
+#: Sane ranges of the per-episode draws: a payload from half the body's mass removed to its
+#: mass added, a tyre from half to twice its stiffness (wear, pressure, another tyre).
+TIRE_SCALE_RANGE = (0.5, 2.0)
+
+
+class RandomizationConfig(FrozenModel):
+    """Per-episode draws of the corner's parameters, uniform, from each env's episode stream
+    (none by default, so a spec without them draws exactly as before)."""
+
+    payload_kg: tuple[float, float] | None = Field(
+        None, description="added to the sprung mass (kg): [low, high]"
+    )
+    tire_stiffness_scale: tuple[float, float] | None = Field(
+        None, description="factor on the tyre's stiffness: [low, high]"
+    )
+
+    @model_validator(mode="after")
+    def _check(self) -> RandomizationConfig:
+        for name in ("payload_kg", "tire_stiffness_scale"):
+            value = getattr(self, name)
+            if value is not None and not value[0] <= value[1]:
+                raise ValueError(f"{name} must be [low, high] with low <= high; got {list(value)}")
+        scale = self.tire_stiffness_scale
+        if scale is not None and not (
+            TIRE_SCALE_RANGE[0] <= scale[0] and scale[1] <= TIRE_SCALE_RANGE[1]
+        ):
+            raise ValueError(
+                f"tire_stiffness_scale {list(scale)} must lie within {list(TIRE_SCALE_RANGE)} "
+                "(half to twice the tyre's stiffness)"
+            )
+        return self
+
+    @property
+    def active(self) -> bool:
+        return self.payload_kg is not None or self.tire_stiffness_scale is not None
+
+
 class TerminationConfig(FrozenModel):
     """Opt-in failures that end an episode early (terminated, not truncated)."""
 
@@ -231,6 +268,7 @@ class QuarterCarEnvConfig(FrozenModel):
     observation: ObservationConfig = Field(default_factory=ObservationConfig)
     reward: RewardConfig = Field(default_factory=RewardConfig)
     termination: TerminationConfig = Field(default_factory=TerminationConfig)
+    randomize: RandomizationConfig = Field(default_factory=RandomizationConfig)
 
     @field_validator("speed_range_m_s")
     @classmethod
@@ -272,6 +310,26 @@ class QuarterCarEnvConfig(FrozenModel):
                 f"intervals of {interval} s"
             )
         return self
+
+    @model_validator(mode="after")
+    def _payload_fits(self) -> QuarterCarEnvConfig:
+        payload = self.randomize.payload_kg
+        if payload is not None:
+            m_s = self.corner.sprung_mass_kg
+            if not (-0.5 * m_s <= payload[0] and payload[1] <= m_s):
+                raise ValueError(
+                    f"randomize.payload_kg {list(payload)} must lie within "
+                    f"[{-0.5 * m_s:g}, {m_s:g}] kg: from half the body's {m_s:g} kg removed to "
+                    "as much added"
+                )
+        return self
+
+    @property
+    def corner(self) -> QuarterCar:
+        """The vehicle's parameters (the preset's, or as given)."""
+        from ..physics.presets import VEHICLES
+
+        return VEHICLES[self.vehicle] if isinstance(self.vehicle, str) else self.vehicle
 
     @property
     def episode_steps(self) -> int:

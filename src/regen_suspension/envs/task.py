@@ -16,7 +16,8 @@ from ..metrics.ride import ride_metrics_from_sums
 from ..physics.layout import FAILURE_NONE
 from ..physics.limits import check_speed
 from ..physics.load_map import LoadMap
-from ..physics.presets import RSA_PRESETS, VEHICLES
+from ..physics.presets import RSA_PRESETS
+from ..physics.quarter_car import QuarterCar
 from ..physics.road import IsoRoad
 from ..physics.simulator import QuarterCarSimulator, RunSums
 from ._kernels import N_TERMS, apply_actions, interval_terms, observe_into
@@ -34,8 +35,9 @@ class QuarterCarTask:
         self.config = config
         self.n_envs = n_envs
         preset = RSA_PRESETS[config.rsa_preset]()
-        vehicle = config.vehicle
-        self.vehicle = VEHICLES[vehicle] if isinstance(vehicle, str) else vehicle
+        self.vehicle = config.corner
+        #: each env's corner this episode (the spec's, or drawn: ``randomize``)
+        self.vehicles = [self.vehicle] * n_envs
         self.sim = QuarterCarSimulator(
             preset.absorber, vehicle=self.vehicle, installation=preset.installation,
             config=config.simulation, battery=preset.battery,
@@ -113,7 +115,7 @@ class QuarterCarTask:
         checked = [self._check_options(opts) for opts in options]
         if len(checked) != len(envs) or len(seeds) != len(envs):
             raise ValueError(f"{len(envs)} envs, {len(seeds)} seeds, {len(checked)} options")
-        roads, speeds = [], []
+        roads, speeds, vehicles = [], [], []
         for env, seed, opts in zip(envs, seeds, checked, strict=True):
             if seed is not None or self._streams[env] is None:
                 children = np.random.SeedSequence(seed).spawn(3)
@@ -128,6 +130,7 @@ class QuarterCarTask:
             beta = opts.get("preference")
             if beta is None:
                 beta = float(draw_rng.uniform()) if cfg.reward.preference else 0.0
+            vehicles.append(self._draw_vehicle(draw_rng))
             road_rng = opts.get("road_rng", road_rng)
             preview = max(cfg.observation.preview_distances_m, default=0.0)
             length = speed * (cfg.episode_duration_s + 2 * self.dt) + preview + 1.0
@@ -138,15 +141,37 @@ class QuarterCarTask:
             self.prev_action[env] = 0.0
             self.steps[env] = 0
             self._snapshot[env] = 0.0
+        randomized = cfg.randomize.active
         if not self._started:
             if sorted(envs) != list(range(self.n_envs)):
                 raise RuntimeError("the first reset must cover every env")
             order = np.argsort(envs)
             self.sim.reset([roads[k] for k in order], np.asarray(speeds)[order])
             self._started = True
+            if randomized:  # the drawn corners, as a restart of every car
+                self.sim.reset_cars(list(envs), roads, speeds, vehicles=vehicles)
         else:
-            self.sim.reset_cars(list(envs), roads, speeds)
+            self.sim.reset_cars(list(envs), roads, speeds,
+                                vehicles=vehicles if randomized else None)  # fmt: skip
+        for env, vehicle in zip(envs, vehicles, strict=True):
+            self.vehicles[env] = vehicle
         self._view = self.sim.kernel_view()  # a reset may replace the arrays (a longer road)
+
+    def _draw_vehicle(self, draw_rng: np.random.Generator) -> QuarterCar:
+        """This episode's corner: the spec's, with a payload and a tyre drawn if
+        ``randomize`` asks (and only then, so other specs' draws are unchanged)."""
+        rand = self.config.randomize
+        if not rand.active:
+            return self.vehicle
+        update = {}
+        if rand.payload_kg is not None:
+            payload = float(draw_rng.uniform(*rand.payload_kg))
+            update["sprung_mass_kg"] = self.vehicle.sprung_mass_kg + payload
+        if rand.tire_stiffness_scale is not None:
+            update["tire_stiffness_n_per_m"] = self.vehicle.tire_stiffness_n_per_m * float(
+                draw_rng.uniform(*rand.tire_stiffness_scale)
+            )
+        return QuarterCar.model_validate({**self.vehicle.model_dump(), **update})
 
     def _check_options(self, options: Mapping[str, Any] | None) -> dict[str, Any]:
         """Validated reset options (the road seed made a generator), or errors naming them."""

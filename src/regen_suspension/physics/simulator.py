@@ -239,9 +239,10 @@ class QuarterCarSimulator:
         self.vehicles = (vehicle,) if isinstance(vehicle, QuarterCar) else tuple(vehicle)
         if not self.vehicles:
             raise ValueError("vehicle: give a QuarterCar or a non-empty sequence of them")
+        self._car_vehicles: list[QuarterCar] = list(self.vehicles)  # each car's, once reset
         self.kind, self.absorber_params = absorber_kernel_parameters(absorber)
-        self._check_stroke_fits()
-        self._check_stiffness(config.physics_step_s)
+        for vehicle in self.vehicles:
+            self._check_vehicle(vehicle)
         rk_a, rk_b, rk_c = RK_METHODS[config.integrator]
         self._rk = (np.array(rk_a, float), np.array(rk_b, float), np.array(rk_c, float))
         self.wk = wk_discrete(1.0 / config.physics_step_s)
@@ -252,48 +253,53 @@ class QuarterCarSimulator:
         self._last_command = (None, None)
 
     # -- set-up ---------------------------------------------------------------------------------
-    def _check_stiffness(self, step: float) -> None:
+    def _check_vehicle(self, vehicle: QuarterCar) -> None:
+        """Refuse a corner this absorber and step cannot run: its stops outside the
+        mechanism's stroke, or a mode too stiff for the sub-steps."""
+        if not isinstance(vehicle, QuarterCar):
+            raise TypeError(f"vehicle must be a QuarterCar, not {type(vehicle).__name__}")
+        self._check_stroke_fits(vehicle)
+        self._check_stiffness(vehicle, self.config.physics_step_s)
+
+    def _check_stiffness(self, vehicle: QuarterCar, step: float) -> None:
         """Refuse a car whose stiffest mode would need more than MAX_SUBSTEPS sub-steps of
         the physics step (the kernel sub-steps adaptively below that), naming the cause."""
-        for vehicle in self.vehicles:
-            stops = vehicle.end_stops
-            veh = car_kernel_parameters(vehicle, self.installation)
-            rigid = car_kernel_parameters(
-                vehicle.model_copy(update={"top_mount": None}), self.installation
-            )  # each cause on its own: the mount's mode would show in every one
-            deepest = stops.solid_penetration_m * (1.0 + 1e-9) + 0.01
-            inertance, damping = self._worst_port(vehicle, deepest)
-            bottomed = -stops.bump_travel_m - deepest
-            causes = {
-                "end_stops (solid_stiffness_n_per_m, stiffness_n_per_m, "
-                "cubic_stiffness_n_per_m3, damping_n_s_per_m)": stiffest_rate(
-                    rigid, bottomed, 0.0, 0.0, 0.0, 0.0, 0.0
-                ),
-                "tire_stiffness_n_per_m / tire_damping_n_s_per_m": stiffest_rate(
-                    rigid, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-                ),
-                "the absorber's damping": stiffest_rate(
-                    rigid, 0.0, 0.0, 0.0, inertance, damping, 0.0
-                ),
-            }
-            if vehicle.top_mount is not None:
-                causes["top_mount (stiffness_n_per_m, damping_n_s_per_m, node_mass_kg)"] = (
-                    stiffest_rate(veh, 0.0, 0.0, 0.0, inertance, 0.0, 0.0)
+        stops = vehicle.end_stops
+        veh = car_kernel_parameters(vehicle, self.installation)
+        rigid = car_kernel_parameters(
+            vehicle.model_copy(update={"top_mount": None}), self.installation
+        )  # each cause on its own: the mount's mode would show in every one
+        deepest = stops.solid_penetration_m * (1.0 + 1e-9) + 0.01
+        inertance, damping = self._worst_port(vehicle, deepest)
+        bottomed = -stops.bump_travel_m - deepest
+        causes = {
+            "end_stops (solid_stiffness_n_per_m, stiffness_n_per_m, "
+            "cubic_stiffness_n_per_m3, damping_n_s_per_m)": stiffest_rate(
+                rigid, bottomed, 0.0, 0.0, 0.0, 0.0, 0.0
+            ),
+            "tire_stiffness_n_per_m / tire_damping_n_s_per_m": stiffest_rate(
+                rigid, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+            ),
+            "the absorber's damping": stiffest_rate(rigid, 0.0, 0.0, 0.0, inertance, damping, 0.0),
+        }
+        if vehicle.top_mount is not None:
+            causes["top_mount (stiffness_n_per_m, damping_n_s_per_m, node_mass_kg)"] = (
+                stiffest_rate(veh, 0.0, 0.0, 0.0, inertance, 0.0, 0.0)
+            )
+            causes["top_mount together with the end stops and the absorber"] = stiffest_rate(
+                veh, bottomed, 0.0, 0.0, inertance, damping, 0.0
+            )
+        for cause, rates in causes.items():
+            if substeps_for(rates, step) >= MAX_SUBSTEPS:
+                omega, rate_c, contact = rates
+                oscillation = CONTACT_OSCILLATION_STEP if contact else OSCILLATION_STEP
+                per_second = max(omega / oscillation, rate_c / DAMPING_STEP)
+                raise ValueError(
+                    f"{cause}: the car's stiffest mode ({max(omega, rate_c):.4g} 1/s) "
+                    f"needs {MAX_SUBSTEPS} or more sub-steps of physics_step_s={step}; use "
+                    f"physics_step_s <= {0.99 * MAX_SUBSTEPS / per_second:.3g} s or a "
+                    "softer setting"
                 )
-                causes["top_mount together with the end stops and the absorber"] = stiffest_rate(
-                    veh, bottomed, 0.0, 0.0, inertance, damping, 0.0
-                )
-            for cause, rates in causes.items():
-                if substeps_for(rates, step) >= MAX_SUBSTEPS:
-                    omega, rate_c, contact = rates
-                    oscillation = CONTACT_OSCILLATION_STEP if contact else OSCILLATION_STEP
-                    per_second = max(omega / oscillation, rate_c / DAMPING_STEP)
-                    raise ValueError(
-                        f"{cause}: the car's stiffest mode ({max(omega, rate_c):.4g} 1/s) "
-                        f"needs {MAX_SUBSTEPS} or more sub-steps of physics_step_s={step}; use "
-                        f"physics_step_s <= {0.99 * MAX_SUBSTEPS / per_second:.3g} s or a "
-                        "softer setting"
-                    )
 
     def _worst_port(self, vehicle: QuarterCar, beyond_stop_m: float) -> tuple[float, float]:
         """(inertance kg, damping N s/m) at the wheel where the absorber makes the car's
@@ -317,20 +323,19 @@ class QuarterCarSimulator:
         worst = int(np.argmax(rates))
         return float(inertance[worst]), float(damping[worst])
 
-    def _check_stroke_fits(self) -> None:
+    def _check_stroke_fits(self, vehicle: QuarterCar) -> None:
         if self.kind != RSA_KIND:
             return
         mech = self.absorber.mechanism
-        for vehicle in self.vehicles:
-            stops = vehicle.end_stops
-            mr, x0 = self.installation.motion_ratio, self.installation.static_stroke_m
-            lo, hi = x0 - mr * stops.bump_travel_m, x0 + mr * stops.rebound_travel_m
-            if not (mech.stroke_min_m < lo and hi < mech.stroke_max_m):
-                raise ValueError(
-                    f"the end stops map to absorber strokes [{lo:.4g}, {hi:.4g}] m, outside "
-                    f"the mechanism's stroke ({mech.stroke_min_m:.4g}, {mech.stroke_max_m:.4g})"
-                    " m: reduce the motion ratio or the travel"
-                )
+        stops = vehicle.end_stops
+        mr, x0 = self.installation.motion_ratio, self.installation.static_stroke_m
+        lo, hi = x0 - mr * stops.bump_travel_m, x0 + mr * stops.rebound_travel_m
+        if not (mech.stroke_min_m < lo and hi < mech.stroke_max_m):
+            raise ValueError(
+                f"the end stops map to absorber strokes [{lo:.4g}, {hi:.4g}] m, outside "
+                f"the mechanism's stroke ({mech.stroke_min_m:.4g}, {mech.stroke_max_m:.4g})"
+                " m: reduce the motion ratio or the travel"
+            )
 
     def reset(
         self,
@@ -338,7 +343,8 @@ class QuarterCarSimulator:
         speed_m_s: float | ArrayLike,
         start_m: float | ArrayLike = 0.0,
     ) -> None:
-        """Place each car at rest vertically, in static equilibrium at its road's elevation."""
+        """Place each car at rest vertically, in static equilibrium at its road's elevation,
+        on the simulator's vehicles (:meth:`reset_cars` may give a car another)."""
         roads = [roads] if isinstance(roads, RoadProfile) else list(roads)
         speeds = np.atleast_1d(np.asarray(speed_m_s, dtype=np.float64))
         n = max(len(roads), speeds.size, len(self.vehicles))
@@ -365,6 +371,7 @@ class QuarterCarSimulator:
         for i in range(n):
             self._blend_in(i)
         vehicles = self.vehicles if len(self.vehicles) == n else self.vehicles * n
+        self._car_vehicles = list(vehicles)
         self.veh = np.stack([car_kernel_parameters(v, self.installation) for v in vehicles])
         self.n_cars = n
         self._zero_command = np.zeros(n)
@@ -402,15 +409,23 @@ class QuarterCarSimulator:
         roads: Sequence[RoadProfile],
         speed_m_s: float | ArrayLike,
         start_m: float | ArrayLike = 0.0,
+        vehicles: Sequence[QuarterCar] | None = None,
     ) -> None:
         """Restart some cars of the batch (new road, speed, static equilibrium, zeroed sums)
-        while the others go on; the batch clock keeps running."""
+        while the others go on; the batch clock keeps running. ``vehicles`` (one per car)
+        gives them other corners (a drawn payload, a tyre), checked as the constructor's."""
         if self.n_cars == 0:
             raise RuntimeError("call reset() before reset_cars()")
         cars = np.atleast_1d(np.asarray(cars, dtype=np.int64))
         roads = list(roads)
         if len(roads) != cars.size:
             raise ValueError(f"roads: {len(roads)} profiles for {cars.size} cars")
+        if vehicles is not None:
+            vehicles = list(vehicles)
+            if len(vehicles) != cars.size:
+                raise ValueError(f"vehicles: {len(vehicles)} corners for {cars.size} cars")
+            for vehicle in vehicles:
+                self._check_vehicle(vehicle)
         speeds = np.broadcast_to(np.asarray(speed_m_s, dtype=np.float64), cars.shape)
         _check_speeds(speeds)
         _check_spacing(roads, self.spacing)
@@ -426,6 +441,11 @@ class QuarterCarSimulator:
             if not 0 <= start <= road.length_m:
                 raise ValueError(f"start_m={start} must lie on the road of car {i}")
             self._write_road(i, road)
+        if vehicles is not None:
+            for i, vehicle in zip(cars, vehicles, strict=True):
+                self._car_vehicles[i] = vehicle
+                self.veh[i] = car_kernel_parameters(vehicle, self.installation)
+                self._static_load[i] = vehicle.static_tire_load_n
         self.speed[cars] = speeds
         self.distance0[cars] = starts
         for i in cars:
@@ -523,7 +543,8 @@ class QuarterCarSimulator:
         """The linear damping (N s/m) at which the damping rate c/μ reaches the sub-step cap."""
         mr = self.installation.motion_ratio
         reduced = min(v.sprung_mass_kg * v.unsprung_mass_kg /
-                      (v.sprung_mass_kg + v.unsprung_mass_kg) for v in self.vehicles)  # fmt: skip
+                      (v.sprung_mass_kg + v.unsprung_mass_kg)
+                      for v in self._car_vehicles)  # fmt: skip
         return 0.99 * MAX_SUBSTEPS * DAMPING_STEP / self.config.physics_step_s * reduced / mr**2
 
     def step(
