@@ -32,7 +32,7 @@ import numpy as np
 from pydantic import Field, ValidationInfo, field_validator, model_validator
 
 from ..agents.closed_loop import passive_rollout, rollout, trace_rollout
-from ..agents.controllers import CONTROLLERS, FixedLoad
+from ..agents.controllers import FixedLoad
 from ..config import FrozenModel, load_model_file
 from ..physics import limits
 from ..physics.load_map import LoadMap
@@ -45,7 +45,7 @@ from ..provenance import (
     provenance,
     write_atomic,
 )
-from .evaluate import PASSIVE, describe_law, resolve_law
+from .evaluate import PASSIVE, check_controller_name, check_seeds, describe_law, resolve_law
 from .tuning import TUNING_SEED_BASE
 
 #: Road seeds a benchmark may not use: the tuning roads' (``default_rng(1000 + s)``).
@@ -92,13 +92,7 @@ class ControllerEntry(FrozenModel):
     sensors: bool = Field(False, description="a full-state law on sensors (estimator)")
     tuned: bool = Field(True, description="start from agents/baselines.yaml's gains")
 
-    @field_validator("controller")
-    @classmethod
-    def _known(cls, name: str) -> str:
-        if name not in CONTROLLERS and name not in PASSIVE:
-            valid = ", ".join([*PASSIVE, *CONTROLLERS])
-            raise ValueError(f"unknown controller {name!r}; valid: {valid}")
-        return name
+    _known = field_validator("controller")(lambda cls, name: check_controller_name(name))
 
     @model_validator(mode="after")
     def _buildable(self):
@@ -173,8 +167,7 @@ class BenchmarkSpec(FrozenModel):
     @field_validator("seeds")
     @classmethod
     def _seeds(cls, value: tuple[int, ...]) -> tuple[int, ...]:
-        if len(set(value)) != len(value) or min(value) < 0:
-            raise ValueError(f"seeds must be distinct and >= 0; got {list(value)}")
+        check_seeds(value)
         tuning = sorted(set(value) & set(TUNING_SEEDS))
         if tuning:
             raise ValueError(

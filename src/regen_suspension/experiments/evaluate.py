@@ -49,13 +49,7 @@ class EvaluateSpec(FrozenModel):
     duration_s: float = Field(60.0, gt=0)
     warmup_s: float = Field(5.0, ge=0)
 
-    @field_validator("controller")
-    @classmethod
-    def _known(cls, name: str) -> str:
-        if name not in CONTROLLERS and name not in PASSIVE:
-            valid = ", ".join([*PASSIVE, *CONTROLLERS])
-            raise ValueError(f"unknown controller {name!r}; valid: {valid}")
-        return name
+    _known = field_validator("controller")(lambda cls, name: check_controller_name(name))
 
     @field_validator("speed_m_s")
     @classmethod
@@ -63,12 +57,23 @@ class EvaluateSpec(FrozenModel):
         limits.check_speed(value, "speed_m_s")
         return value
 
-    @field_validator("seeds")
-    @classmethod
-    def _distinct(cls, seeds: tuple[int, ...]) -> tuple[int, ...]:
-        if len(set(seeds)) != len(seeds) or min(seeds) < 0:
-            raise ValueError(f"seeds must be distinct and >= 0; got {list(seeds)}")
-        return seeds
+    _distinct = field_validator("seeds")(lambda cls, seeds: check_seeds(seeds))
+
+
+def check_controller_name(name: str) -> str:
+    """A law of :data:`CONTROLLERS` or a passive plant, else an error listing them."""
+    if name not in CONTROLLERS and name not in PASSIVE:
+        raise ValueError(
+            f"unknown controller {name!r}; valid: {', '.join([*PASSIVE, *CONTROLLERS])}"
+        )
+    return name
+
+
+def check_seeds(seeds: tuple[int, ...]) -> tuple[int, ...]:
+    """Road seeds: distinct and >= 0 (each is ``simulate``'s road)."""
+    if len(set(seeds)) != len(seeds) or min(seeds) < 0:
+        raise ValueError(f"seeds must be distinct and >= 0; got {list(seeds)}")
+    return seeds
 
 
 def build_law(spec: EvaluateSpec):
