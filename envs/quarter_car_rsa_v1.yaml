@@ -21,6 +21,9 @@ observation:
   mode: sensors               # sensors | full_state
   noise_std: {}
   preview_distances_m: []
+  # the body velocity as the sensor laws estimate it (leaky integrator of the accelerometer,
+  # 0.2 Hz): without it a sensors-only MLP policy cannot integrate the body mode (1.2 Hz)
+  body_velocity_estimate_hz: 0.2
 reward:
   # energy 0.019 per W: inside 0.0165-0.0215, the weights that make the reward's optimum on the
   # semi-active front the first point with no less harvest than the best fixed load

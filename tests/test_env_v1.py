@@ -38,7 +38,8 @@ def test_v1_is_its_spec_and_action_zero_is_the_nominal_load():
     assert float(lm.damping_n_s_per_m(load)) == pytest.approx(V1_NOMINAL_DAMPING_N_S_PER_M)
     obs, _ = env.reset(seed=0)
     obs, reward, *_ = env.step(np.array([0.0], np.float32))
-    assert np.isfinite(reward) and obs.shape == (7,)
+    assert np.isfinite(reward) and obs.shape == (8,)
+    assert task.channels[-1] == "body_velocity_estimate_m_s"
 
 
 def test_v0_keeps_its_spec():
@@ -185,3 +186,48 @@ def test_reset_cars_checks_the_corners_it_is_given():
         sim.reset_cars([0, 1], [road, road], 20.0, vehicles=[VEHICLES["passenger_v1"]])
     with pytest.raises(TypeError, match="must be a QuarterCar"):
         sim.reset_cars([0], [road], 20.0, vehicles=["passenger_v1"])
+
+
+def test_the_body_velocity_estimate_is_the_sensor_laws_estimator_on_the_accelerometer():
+    """The channel equals BodyVelocityEstimator (the sensor laws' code, from rest) fed the
+    observed accelerometer, through steps and an autoreset; and it tracks the true body
+    velocity above the cutoff (correlation with full state's v_s over a class-C episode)."""
+    from regen_suspension.agents.controllers import BodyVelocityEstimator, ControllerState
+    from regen_suspension.envs.vector_env import QuarterCarRSAVectorEnv
+
+    overrides = {"episode_duration_s": 2.0}
+    venv = QuarterCarRSAVectorEnv(2, load_env_config("quarter_car_rsa_v1", overrides))
+    obs, _ = venv.reset(seed=3)
+    channels = venv.task.channels
+    accel, estimate = channels.index("body_accel_m_s2"), channels.index(
+        "body_velocity_estimate_m_s")  # fmt: skip
+    reference, state = BodyVelocityEstimator(cutoff_hz=0.2), ControllerState(2)
+    rng = np.random.default_rng(0)
+    for step in range(300):  # 200 steps per episode: one autoreset in the window
+        expected = reference.update(state, obs[:, accel].astype(np.float64), 0.01)
+        # float32 observation of the float64 estimate integrating the float64 accelerometer
+        np.testing.assert_allclose(obs[:, estimate], expected, rtol=1e-5, atol=1e-6)
+        obs, _, _, truncated, _ = venv.step(rng.uniform(-1, 1, (2, 1)))
+        if step == 199:
+            assert truncated.all()
+        if step == 200:  # the next-step autoreset: the estimate restarts from rest
+            state.body_velocity_m_s[:] = 0.0
+    true_spec = load_env_config("quarter_car_rsa_v1",
+                                {"observation": {"mode": "full_state",
+                                                 "body_velocity_estimate_hz": None}})  # fmt: skip
+    both = [QuarterCarRSAVectorEnv(1, cfg) for cfg in (load_env_config("quarter_car_rsa_v1"),
+                                                     true_spec)]  # fmt: skip
+    observed = [env.reset(seed=5)[0] for env in both]
+    rows = [[], []]
+    for _ in range(2000):
+        for k, env in enumerate(both):
+            rows[k].append(observed[k][0])
+            observed[k] = env.step(np.zeros((1, 1)))[0]
+    est = np.array(rows[0])[:, 7]
+    true_vs = np.array(rows[1])[:, both[1].task.channels.index("body_velocity_m_s")]
+    assert np.corrcoef(est[500:], true_vs[500:])[0, 1] > 0.9
+
+
+def test_the_estimate_needs_sensors():
+    with pytest.raises(ValueError, match="body_velocity_estimate_hz needs mode: sensors"):
+        load_env_config("quarter_car_rsa_v1", {"observation": {"mode": "full_state"}})

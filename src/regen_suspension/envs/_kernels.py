@@ -133,10 +133,14 @@ def observe_into(
     preview,
     preference,
     use_preference,
+    estimate,
+    use_estimate,
     out,
 ):
     """Fill the observation rows (float32): five sensor or state channels, speed, previous
-    action, road preview ahead relative to the road under the tyre, then β if used."""
+    action, the body-velocity estimate if used, road preview ahead relative to the road under
+    the tyre, then β if used."""
+    first_preview = 7 + use_estimate
     for i in range(out.shape[0]):
         if full_state:
             out[i, 0] = y[i, ZS] - y[i, ZU]
@@ -151,9 +155,11 @@ def observe_into(
         out[i, 4] = sensors[i, _CURRENT]
         out[i, 5] = speed[i]
         out[i, 6] = previous[i]
+        if use_estimate:
+            out[i, 7] = estimate[i]
         for k in range(preview.shape[0]):
             here = distance0[i] + speed[i] * car_time[i]
             ahead, _ = road_sample(road[i], spacing, here + preview[k])
-            out[i, 7 + k] = ahead - sensors[i, _ROAD]
+            out[i, first_preview + k] = ahead - sensors[i, _ROAD]
         if use_preference:
-            out[i, 7 + preview.shape[0]] = preference[i]
+            out[i, first_preview + preview.shape[0]] = preference[i]

@@ -45,6 +45,7 @@ NOISE_STD_MAX = {
     "deflection_m": 0.2,  # more than the travel the end stops allow
     "tire_deflection_m": 0.2,
     "body_velocity_m_s": 10.0,
+    "body_velocity_estimate_m_s": 10.0,
     "wheel_velocity_m_s": 10.0,
     "generator_speed_rad_s": 1e4,  # the rotor's range (9 300 rad/s on class H at 70 m/s)
     "generator_current_a": 1000.0,
@@ -131,9 +132,19 @@ class ObservationConfig(FrozenModel):
         (), max_length=MAX_PREVIEWS,
         description="road elevation ahead of the tyre (m), relative to the road under it",
     )  # fmt: skip
+    body_velocity_estimate_hz: float | None = Field(
+        None, gt=0, le=5,
+        description="adds body_velocity_estimate_m_s (sensors only): the body accelerometer "
+        "through a leaky integrator with this cutoff (Hz), as the sensor laws estimate it",
+    )  # fmt: skip
 
     @model_validator(mode="after")
     def _check(self) -> ObservationConfig:
+        if self.body_velocity_estimate_hz is not None and self.mode != "sensors":
+            raise ValueError(
+                "body_velocity_estimate_hz needs mode: sensors (full_state has the true body "
+                "velocity)"
+            )
         for d in self.preview_distances_m:
             if not 0 < d <= MAX_PREVIEW_DISTANCE_M:
                 raise ValueError(
@@ -144,7 +155,7 @@ class ObservationConfig(FrozenModel):
         if len(set(channels)) < len(channels):
             raise ValueError(
                 f"preview_distances_m {list(self.preview_distances_m)} give the same channel "
-                f"name twice ({', '.join(channels[len(SENSOR_CHANNELS) :])})"
+                f"name twice ({', '.join(c for c in channels if c.startswith('road_preview_'))})"
             )
         for name, std in self.noise_std.items():
             if name not in channels:
@@ -162,6 +173,8 @@ class ObservationConfig(FrozenModel):
     @property
     def channels(self) -> tuple[str, ...]:
         base = SENSOR_CHANNELS if self.mode == "sensors" else FULL_STATE_CHANNELS
+        if self.body_velocity_estimate_hz is not None:
+            base = (*base, "body_velocity_estimate_m_s")
         preview = tuple(f"road_preview_{d:g}_m" for d in self.preview_distances_m)
         return base + preview
 

@@ -13,7 +13,7 @@ import numpy as np
 
 from ..metrics.energy import energy_metrics_from_sums
 from ..metrics.ride import ride_metrics_from_sums
-from ..physics.layout import FAILURE_NONE
+from ..physics.layout import FAILURE_NONE, SENSOR_NAMES
 from ..physics.limits import check_speed
 from ..physics.load_map import LoadMap
 from ..physics.presets import RSA_PRESETS
@@ -24,6 +24,7 @@ from ._kernels import N_TERMS, apply_actions, interval_terms, observe_into
 from .spec import REWARD_TERMS, QuarterCarEnvConfig
 
 RESET_OPTIONS = ("road_class", "speed", "road_seed", "preference")
+_BODY_ACCEL = SENSOR_NAMES.index("body_accel_m_s2")
 
 
 class QuarterCarTask:
@@ -50,6 +51,7 @@ class QuarterCarTask:
         self._noise = np.array([config.observation.noise_std.get(c, 0.0) for c in self.channels])
         self._has_noise = bool(self._noise.any())
         self._full_state = config.observation.mode == "full_state"
+        self._setup_estimator(config.observation.body_velocity_estimate_hz)
         self._streams: list[tuple[np.random.Generator, ...] | None] = [None] * n_envs
         self.prev_action = np.zeros(n_envs)
         self.preference = np.zeros(n_envs)
@@ -69,6 +71,28 @@ class QuarterCarTask:
         self._terms, self._reward = np.zeros((n_envs, N_TERMS)), np.zeros(n_envs)
         self._hits = np.zeros(n_envs)
         self._no_flags = np.zeros(n_envs, dtype=bool)
+
+    def _setup_estimator(self, cutoff_hz: float | None) -> None:
+        """The body-velocity estimate channel: the leaky integrator ``v' = a - ω_c v`` of the
+        sensor laws (:class:`~regen_suspension.agents.controllers.BodyVelocityEstimator`),
+        updated exactly for the accelerometer's sample held over each interval, starting from
+        rest at every reset. It integrates the accelerometer before the observation noise."""
+        self._use_estimate = cutoff_hz is not None
+        self.velocity_estimate_m_s = np.zeros(self.n_envs)
+        if self._use_estimate:
+            w = 2 * np.pi * cutoff_hz
+            self._estimate_decay = float(np.exp(-w * self.dt))
+            self._estimate_gain = (1.0 - self._estimate_decay) / w
+
+    def _update_estimate(self, envs: Sequence[int] | None = None) -> None:
+        """Advance the estimate of every env over one interval, or start ``envs``' from rest."""
+        accel = self._view.sensors[:, _BODY_ACCEL]
+        v = self.velocity_estimate_m_s
+        if envs is None:
+            v *= self._estimate_decay
+            v += self._estimate_gain * accel
+        else:
+            v[envs] = self._estimate_gain * accel[envs]
 
     # -- action map ----------------------------------------------------------------------------
     def _setup_action_map(self, preset) -> None:
@@ -156,6 +180,8 @@ class QuarterCarTask:
         for env, vehicle in zip(envs, vehicles, strict=True):
             self.vehicles[env] = vehicle
         self._view = self.sim.kernel_view()  # a reset may replace the arrays (a longer road)
+        if self._use_estimate:
+            self._update_estimate(list(envs))
 
     def _draw_vehicle(self, draw_rng: np.random.Generator) -> QuarterCar:
         """This episode's corner: the spec's, with a payload and a tyre drawn if
@@ -214,7 +240,8 @@ class QuarterCarTask:
         observe_into(
             self._full_state, view.sensors, view.state, view.speed_m_s, self.prev_action,
             view.road_m, view.road_spacing_m, view.start_m, view.car_time_s, self._preview,
-            self.preference, self.config.reward.preference, self._obs,
+            self.preference, self.config.reward.preference, self.velocity_estimate_m_s,
+            self._use_estimate, self._obs,
         )  # fmt: skip
         rows = range(self.n_envs) if envs is None else list(envs)
         obs = self._obs.copy() if envs is None else self._obs[rows]
@@ -239,6 +266,8 @@ class QuarterCarTask:
         failing = self.sim.step_trusted(load)
         self.prev_action[:] = applied
         self.steps += 1
+        if self._use_estimate:
+            self._update_estimate()
         cfg, view = self.config, self._view
         interval_terms(
             view.stats, view.state, self._snapshot, self.dt, cfg.reward.travel_scale_m,
