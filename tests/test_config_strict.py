@@ -15,6 +15,9 @@ from pydantic import ValidationError
 
 import regen_suspension
 from regen_suspension.agents.controllers import FixedDamping, FixedLoad, SensorLaw, Skyhook
+from regen_suspension.agents.policy import PolicyController
+from regen_suspension.agents.ppo_config import PpoHyperparameters
+from regen_suspension.agents.training import TrainArgs
 from regen_suspension.config import ConfigFileError, FrozenModel, load_model_file, read_yaml
 from regen_suspension.envs.spec import QuarterCarEnvConfig, load_env_config, spec_path
 from regen_suspension.experiments.benchmark import BenchmarkSpec, ControllerEntry, TraceSpec
@@ -58,6 +61,10 @@ def instances() -> list[FrozenModel]:
     for model in all_models():
         with contextlib.suppress(ValidationError):  # needs arguments: reached via the presets
             roots.append(model())
+    # popped first, so these stand for their models (their defaults leave an int field None)
+    roots += [PolicyController(source="v1-seed0"),
+              PpoHyperparameters(n_timesteps=1000, frame_stack=4),
+              TrainArgs(timesteps=1000)]  # fmt: skip
     seen: dict[type, FrozenModel] = {}
     while roots:
         item = roots.pop()
@@ -70,6 +77,8 @@ def instances() -> list[FrozenModel]:
 
 
 INSTANCES = instances()
+#: integer fields that take a whole float, as rl-baselines3-zoo's files write them
+ZOO_WHOLE_FLOATS = {(PpoHyperparameters, "n_timesteps")}
 
 
 def scalar_fields(model: type[FrozenModel], kind: type) -> list[str]:
@@ -101,6 +110,9 @@ def test_strings_and_bools_are_not_numbers(item):
             with pytest.raises(ValidationError, match=name):
                 model.model_validate({**data, name: wrong})
     for name in ints:
+        if (model, name) in ZOO_WHOLE_FLOATS:  # the zoo writes `n_timesteps: !!float 1e6`
+            assert model.model_validate({**data, name: float(data[name])}) == item
+            continue
         with pytest.raises(ValidationError, match=name):
             model.model_validate({**data, name: float(data[name])})  # 20000.0 is no int
         assert model.model_validate({**data, name: np.int64(data[name])}) == item

@@ -301,6 +301,93 @@ def tune(out_file: Path, seeds: int) -> None:
 
 
 @main.command()
+@click.option("--config", "config_file", type=click.Path(dir_okay=False, path_type=Path),
+              default=None, help="Hyperparameters in the zoo's format (default: the shipped "
+              "agents/ppo.yaml).")  # fmt: skip
+@click.option("--env", "env_id", default=None, help="Env id  [default: "
+              "regen_suspension/QuarterCarRSA-v1]")  # fmt: skip
+@click.option("--seed", type=click.IntRange(min=0), default=None, help="Training seed  "
+              "[default: 0]")  # fmt: skip
+@click.option("--timesteps", type=click.IntRange(min=1), default=None,
+              help="Env steps  [default: the entry's n_timesteps]")  # fmt: skip
+@click.option(
+    "--run-dir",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=None,
+    help="The run folder  [default: logs/ppo/<env>_<n>, n the next free]",
+)
+@click.option(
+    "--resume",
+    is_flag=True,
+    help="Continue --run-dir from its last checkpoint, "
+    "exactly (its recorded arguments; options given must repeat them).",
+)
+@click.option("--override", "overrides", multiple=True, metavar="KEY=VALUE",
+              help="Set a spec field of the env (dotted, YAML value), e.g. "
+              "reward.weights.energy=0.05; repeatable.")  # fmt: skip
+@click.option(
+    "--eval-freq",
+    type=click.IntRange(min=1),
+    default=None,
+    help="Timesteps between evaluations on the held-out roads  [default: 1000000]",
+)
+@click.option(
+    "--eval-episodes",
+    type=click.IntRange(min=1, max=1000),
+    default=None,
+    help="Held-out roads per evaluation  [default: 16]",
+)
+@click.option(
+    "--save-freq",
+    type=click.IntRange(min=1),
+    default=None,
+    help="Timesteps between checkpoints  [default: 2000000]",
+)
+@click.option("--tensorboard-log", default=None, help="TensorBoard folder (needs tensorboard).")
+@click.option("--no-progress", is_flag=True, help="No progress bar.")
+def train(config_file, env_id, seed, timesteps, run_dir, resume, overrides, eval_freq,
+          eval_episodes, save_freq, tensorboard_log, no_progress) -> None:  # fmt: skip
+    """Train a PPO load controller (stable-baselines3) in rl-baselines3-zoo's run layout, with
+    evaluation on held-out roads, checkpoints, and an exact --resume."""
+    from pydantic import ValidationError
+
+    from .agents.training import parse_overrides
+    from .agents.training import train as run
+    from .config import ConfigFileError
+
+    given = {"env": env_id, "seed": seed, "timesteps": timesteps, "eval_freq": eval_freq,
+             "eval_episodes": eval_episodes, "save_freq": save_freq,
+             "tensorboard_log": tensorboard_log}  # fmt: skip
+    try:
+        given = {key: value for key, value in given.items() if value is not None}
+        if overrides:
+            given["overrides"] = parse_overrides(overrides)
+        result = run(given, run_dir, config_file, resume=resume, progress=not no_progress)
+    except ValidationError as error:
+        raise click.UsageError(_validation_message(error)) from None
+    except (ValueError, FileNotFoundError, FileExistsError, ConfigFileError) as error:
+        raise click.UsageError(str(error)) from None
+    click.echo(
+        f"{result.run_dir}: {result.num_timesteps} timesteps, {result.wall_time_s:.0f} s "
+        f"of training, {result.env_steps_per_s:.0f} env-steps/s in this session"
+    )
+
+
+@main.command("ppo-report")
+@click.argument("folders", nargs=-1, required=True,
+                type=click.Path(file_okay=False, exists=True, path_type=Path))  # fmt: skip
+def ppo_report(folders: tuple[Path, ...]) -> None:
+    """Aggregate a benchmark with PPO entries (training seeds, fronts, the best semi-active
+    law) into report.md and report.json beside its tables."""
+    from .experiments.ppo_report import write_report
+
+    for folder in folders:
+        if not (folder / "runs.parquet").is_file():
+            raise click.UsageError(f"{folder}: no runs.parquet (run the benchmark first)")
+        click.echo(write_report(folder))
+
+
+@main.command()
 @click.argument("spec_file", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
               help="Folder for the result set (default: the spec's folder); replaced as a set, "

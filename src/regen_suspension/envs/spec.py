@@ -338,6 +338,11 @@ class QuarterCarEnvConfig(FrozenModel):
         return self
 
     @property
+    def observation_layout(self) -> tuple[str, ...]:
+        """The observation's entries in order: the channels, then ``preference`` if used."""
+        return self.observation.channels + (("preference",) if self.reward.preference else ())
+
+    @property
     def corner(self) -> QuarterCar:
         """The vehicle's parameters (the preset's, or as given)."""
         from ..physics.presets import VEHICLES

@@ -37,6 +37,7 @@ from ..config import FrozenModel, load_model_file
 from ..physics import limits
 from ..physics.load_map import LoadMap
 from ..physics.presets import RSA_PRESETS, VEHICLES, RsaPresetName, VehicleName
+from ..physics.quarter_car import QuarterCar
 from ..physics.road import IsoRoad, RoadClass
 from ..provenance import (
     OutputLocationError,
@@ -45,7 +46,14 @@ from ..provenance import (
     provenance,
     write_atomic,
 )
-from .evaluate import PASSIVE, check_controller_name, check_seeds, describe_law, resolve_law
+from .evaluate import (
+    PASSIVE,
+    POLICY_PREFIX,
+    check_controller_name,
+    check_seeds,
+    describe_law,
+    resolve_law,
+)
 from .tuning import TUNING_SEED_BASE
 
 #: Road seeds a benchmark may not use: the tuning roads' (``default_rng(1000 + s)``).
@@ -99,15 +107,21 @@ class ControllerEntry(FrozenModel):
         self.law(nominal_load_ohm=1.0)  # a bad gain is an error here, named by the entry
         return self
 
-    def law(self, nominal_load_ohm: float):
-        """The resolved law or plant (``fixed-load`` without a load: the preset's nominal)."""
+    def law(self, nominal_load_ohm: float, rsa_preset: str | None = None):
+        """The resolved law or plant (``fixed-load`` without a load: the preset's nominal; a
+        policy is checked against the study's RSA)."""
         return resolve_law(self.controller, self.params, self.sensors, self.tuned,
-                           nominal_load_ohm)  # fmt: skip
+                           nominal_load_ohm, rsa_preset)  # fmt: skip
 
     @property
     def name(self) -> str:
-        """The label, by default the controller's name (``-sensors`` on sensors)."""
-        return self.label or self.controller + ("-sensors" if self.sensors else "")
+        """The label, by default the controller's name (``-sensors`` on sensors; a policy:
+        ``ppo-`` and its folder's name)."""
+        if self.label:
+            return self.label
+        if self.controller.startswith(POLICY_PREFIX):
+            return "ppo-" + Path(self.controller.removeprefix(POLICY_PREFIX)).name
+        return self.controller + ("-sensors" if self.sensors else "")
 
 
 class TraceSpec(FrozenModel):
@@ -129,6 +143,10 @@ class BenchmarkSpec(FrozenModel):
     question: str = Field(min_length=1, description="what the study answers")
     rsa_preset: RsaPresetName = "vehicle_v1"
     vehicle: VehicleName = "passenger_v1"
+    vehicle_overrides: dict[str, float] = Field(
+        default_factory=dict,
+        description="QuarterCar fields of the corner replaced, e.g. sprung_mass_kg (SI)",
+    )
     road_classes: tuple[RoadClass, ...] = Field(min_length=1)
     speeds_m_s: tuple[float, ...] = Field(min_length=1)
     seeds: tuple[int, ...] = Field(min_length=2, max_length=MAX_SEEDS,
@@ -184,6 +202,22 @@ class BenchmarkSpec(FrozenModel):
         if "rsa_preset" in info.data:  # each a load of the preset's (else units() fails late)
             LoadMap.of(RSA_PRESETS[info.data["rsa_preset"]]()).load_resistance_ohm(np.array(value))
         return value
+
+    @model_validator(mode="after")
+    def _corner_valid(self):
+        try:
+            self.corner  # noqa: B018  (validates the overrides: an unknown field is an error)
+        except ValueError as error:
+            raise ValueError(f"vehicle_overrides: {error}") from None
+        return self
+
+    @property
+    def corner(self) -> QuarterCar:
+        """The corner: the ``vehicle`` preset with ``vehicle_overrides``."""
+        base = VEHICLES[self.vehicle]
+        if not self.vehicle_overrides:
+            return base
+        return QuarterCar.model_validate({**base.model_dump(), **self.vehicle_overrides})
 
     @model_validator(mode="after")
     def _consistent(self):
@@ -253,14 +287,17 @@ def units(spec: BenchmarkSpec) -> list[Unit]:
                         strict=True)
     ]  # fmt: skip
     nominal = preset.nominal_load_resistance_ohm
-    return sweep + [Unit(e.name, e.controller, e.law(nominal)) for e in spec.controllers]
+    return sweep + [Unit(e.name, e.controller, e.law(nominal, spec.rsa_preset))
+                    for e in spec.controllers]  # fmt: skip
 
 
-#: The package's sources a unit's rows depend on (the physics, the metrics, the controllers and
+#: The package's sources a unit's rows depend on (the physics, the metrics, the controllers, the env
+#: code a policy rebuilds its observation and action map with, and
 #: closed loop, the configs, the roads and laws a unit is built from); the report's code,
 #: which only reads the rows, is not among them, so a change there reuses the saved units.
-UNIT_SOURCES = ("physics/*.py", "metrics/*.py", "agents/*.py", "config.py", "_numba_cache.py",
-                "experiments/benchmark.py", "experiments/evaluate.py")  # fmt: skip
+UNIT_SOURCES = ("physics/*.py", "metrics/*.py", "agents/*.py", "envs/*.py", "config.py",
+                "_numba_cache.py", "experiments/benchmark.py",
+                "experiments/evaluate.py")  # fmt: skip
 
 
 def _sources_digest() -> str:
@@ -307,7 +344,7 @@ def run_unit(spec: BenchmarkSpec, unit: Unit):
     import pandas as pd
 
     roads, speeds, index = _roads(spec)
-    vehicle = VEHICLES[spec.vehicle]
+    vehicle = spec.corner
     window = (roads, speeds, spec.duration_s, spec.warmup_s)
     if unit.controller in PASSIVE:
         metrics = passive_rollout(unit.law, vehicle, *window, failures="record")
@@ -430,7 +467,7 @@ def traces(spec: BenchmarkSpec, best_fixed: dict[tuple[str, float], str]) -> dic
         if name is None:
             continue  # every fixed load failed on a road of that cell: no best one
         unit = by_label[name]
-        out[name] = trace_rollout(RSA_PRESETS[spec.rsa_preset](), VEHICLES[spec.vehicle],
+        out[name] = trace_rollout(RSA_PRESETS[spec.rsa_preset](), spec.corner,
                                   unit.law, road, trace.speed_m_s, trace.start_s, trace.seconds,
                                   spec.warmup_s)  # fmt: skip
     return out

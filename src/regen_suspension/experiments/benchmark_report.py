@@ -237,6 +237,11 @@ def readme_tables(out_dir: Path) -> str:
     return "\n".join(parts)
 
 
+def _changes(spec) -> str:
+    items = ", ".join(f"{k} {v:g}" for k, v in spec.vehicle_overrides.items())
+    return f" with {items}" if items else ""
+
+
 def summary_markdown(summary, best: list[dict], spec: BenchmarkSpec, meta: dict) -> str:
     laws = _entries(summary)
     seeds = f"{spec.seeds[0]}-{spec.seeds[-1]}" if list(spec.seeds) == list(
@@ -244,7 +249,8 @@ def summary_markdown(summary, best: list[dict], spec: BenchmarkSpec, meta: dict)
     parts = [
         f"# {spec.name}: results\n",
         f"{spec.question}\n",
-        f"RSA preset `{spec.rsa_preset}` on corner `{spec.vehicle}`; road seeds {seeds} "
+        f"RSA preset `{spec.rsa_preset}` on corner `{spec.vehicle}`{_changes(spec)}; road seeds "
+        f"{seeds} "
         f"(simulate's) of every class; {spec.duration_s:g} s per road after {spec.warmup_s:g} s "
         "of warm-up. Means with 95 % t-intervals over the roads; differences paired on the "
         "same roads against the cell's best fixed load (least mean a_w of the sweep; loads "

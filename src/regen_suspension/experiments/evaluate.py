@@ -17,6 +17,7 @@ from pydantic import Field, field_validator
 
 from ..agents.closed_loop import passive_rollout, rollout
 from ..agents.controllers import CONTROLLERS, SensorLaw
+from ..agents.policy import PolicyController, policy_digest, resolve_policy
 from ..config import FrozenModel
 from ..physics import limits
 from ..physics.presets import RSA_PRESETS, VEHICLES, RsaPresetName, VehicleName, passive_absorber
@@ -60,11 +61,20 @@ class EvaluateSpec(FrozenModel):
     _distinct = field_validator("seeds")(lambda cls, seeds: check_seeds(seeds))
 
 
+#: A trained policy's controller name: ``ppo:<shipped name or folder>``.
+POLICY_PREFIX = "ppo:"
+
+
 def check_controller_name(name: str) -> str:
-    """A law of :data:`CONTROLLERS` or a passive plant, else an error listing them."""
+    """A law of :data:`CONTROLLERS`, a passive plant or ``ppo:<policy>``, else an error
+    listing them."""
+    if name.startswith(POLICY_PREFIX):
+        resolve_policy(name.removeprefix(POLICY_PREFIX))  # names the shipped ones if not found
+        return name
     if name not in CONTROLLERS and name not in PASSIVE:
         raise ValueError(
-            f"unknown controller {name!r}; valid: {', '.join([*PASSIVE, *CONTROLLERS])}"
+            f"unknown controller {name!r}; valid: {', '.join([*PASSIVE, *CONTROLLERS])}, "
+            f"or {POLICY_PREFIX}<trained policy: a name in agents/trained or a folder>"
         )
     return name
 
@@ -80,7 +90,8 @@ def build_law(spec: EvaluateSpec):
     """The controller the spec names with its gains, or the passive plant
     (:func:`resolve_law`)."""
     nominal = RSA_PRESETS[spec.rsa_preset]().nominal_load_resistance_ohm
-    return resolve_law(spec.controller, spec.params, spec.sensors, spec.tuned, nominal)
+    return resolve_law(spec.controller, spec.params, spec.sensors, spec.tuned, nominal,
+                       spec.rsa_preset)  # fmt: skip
 
 
 def resolve_law(
@@ -89,12 +100,19 @@ def resolve_law(
     sensors: bool = False,
     tuned: bool = True,
     nominal_load_ohm: float | None = None,
+    rsa_preset: str | None = None,
 ):
     """A law by its CLI name with its gains: the tuned ones (``agents/baselines.yaml``) unless
     ``tuned`` is false, then ``params`` over them; validated (an unknown or bad gain is an
     error naming it). ``fixed-load`` without a load is the preset's nominal
     (``nominal_load_ohm``). The plants ``passive`` (``damping_n_s_per_m``) and ``hydraulic``
-    (no params) are absorbers, not controllers."""
+    (no params) are absorbers, not controllers. ``ppo:<policy>`` is a trained policy
+    (:func:`policy_controller`; its env's RSA must be ``rsa_preset``, when given)."""
+    if controller.startswith(POLICY_PREFIX):
+        if params or sensors or not tuned:
+            raise ValueError(f"{controller}: a trained policy takes no params, sensors or "
+                             "untuned (it reads the sensors as its env did)")  # fmt: skip
+        return policy_controller(controller.removeprefix(POLICY_PREFIX), rsa_preset)
     if controller in PASSIVE and sensors:
         raise ValueError(f"the {controller} absorber is passive: it reads no sensors")
     if controller == "passive":
@@ -119,6 +137,18 @@ def resolve_law(
         gains = {**load_baselines().get(controller, {}), **gains}
     law = CONTROLLERS[controller](**gains)
     return SensorLaw(law=law) if sensors else law
+
+
+def policy_controller(source: str, rsa_preset: str | None = None) -> PolicyController:
+    """The policy as a controller, with a digest of its files (so that a saved benchmark unit
+    is redone when the policy changes); refused on another RSA than its env's."""
+    folder = resolve_policy(source)
+    controller = PolicyController(source=source, digest=policy_digest(folder))
+    env_rsa = controller.policy.config.rsa_preset
+    if rsa_preset is not None and env_rsa != rsa_preset:
+        raise ValueError(f"ppo:{source} was trained with the RSA {env_rsa!r}; this cell runs "
+                         f"{rsa_preset!r} (its action map would be another's)")  # fmt: skip
+    return controller
 
 
 def describe_law(name: str, law) -> dict[str, Any]:

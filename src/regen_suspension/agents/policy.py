@@ -1,0 +1,303 @@
+"""Trained PPO load controllers: the shipped policy folder, loading it (from
+``agents/trained/<name>`` or a path, a run folder of ``train`` included), and the policy as a
+batched :class:`~regen_suspension.agents.controllers.Controller` for the closed loop.
+
+A policy folder holds ``policy.zip`` (the SB3 model), ``vecnormalize.pkl`` (its observation
+statistics, if it was trained with normalization) and ``metadata.json`` (the env id, the full
+env spec, the observation layout, the frame stack, the training run). Loading a zip or a pickle
+runs code from the file: load only policies from sources you trust.
+
+The controller rebuilds the env's observation from the measurements exactly as the env does
+(the same channels in float32, the same body-velocity estimator, the previous action), stacks
+and normalizes it as ``VecFrameStack`` and ``VecNormalize`` do, and maps the deterministic
+action to the load through the env's action map, so that a policy drives the benchmark's
+plant as it drove its env (tested).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import pickle
+import shutil
+from collections.abc import Mapping
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+from pydantic import Field, PrivateAttr
+
+from ..config import shipped_folder
+from ..envs.spec import QuarterCarEnvConfig
+from ..provenance import dumps, write_atomic
+from .controllers import BodyVelocityEstimator, Controller, ControllerState, Measurements
+
+POLICY_FORMAT = 1
+POLICY_FILES = ("policy.zip", "metadata.json")
+#: where each sensors channel of the env comes from in the measurements
+_SENSOR_FIELDS = {
+    "body_accel_m_s2": "body_accel_m_s2", "wheel_accel_m_s2": "wheel_accel_m_s2",
+    "deflection_m": "deflection_m", "generator_speed_rad_s": "rotor_speed_rad_s",
+    "generator_current_a": "current_a", "vehicle_speed_m_s": "speed_m_s",
+}  # fmt: skip
+
+
+class PolicyError(ValueError):
+    """A policy that cannot be loaded or does not fit the env or plant it is given."""
+
+
+def trained_folder() -> Path:
+    return shipped_folder("agents") / "trained"
+
+
+def resolve_policy(source: str | Path) -> Path:
+    """A shipped policy by name (``agents/trained/<name>``), or a folder: a policy folder or
+    a ``train`` run folder (its best model)."""
+    source = Path(source)
+    if len(source.parts) == 1 and (trained_folder() / source).is_dir():
+        return trained_folder() / source
+    if source.is_dir():
+        return source
+    shipped = sorted(p.name for p in trained_folder().glob("*") if p.is_dir())
+    raise PolicyError(
+        f"policy {str(source)!r}: neither a shipped policy ({', '.join(shipped) or 'none'}) "
+        "nor a folder"
+    )
+
+
+def policy_digest(folder: Path) -> str:
+    """sha256 over a policy folder's (or run's best model's) files."""
+    files = _policy_files(Path(folder))
+    digest = hashlib.sha256()
+    for path in (files.model, files.normalization):
+        if path is not None:
+            digest.update(path.read_bytes())
+    digest.update(json.dumps(files.metadata, sort_keys=True, default=str).encode())
+    return digest.hexdigest()
+
+
+@dataclass(frozen=True)
+class PolicyFiles:
+    model: Path
+    normalization: Path | None
+    metadata: dict[str, Any]
+
+
+def _policy_files(folder: Path) -> PolicyFiles:
+    if (folder / "metadata.json").is_file():
+        try:
+            metadata = json.loads((folder / "metadata.json").read_text())
+        except (OSError, ValueError) as error:
+            raise PolicyError(f"{folder}/metadata.json: unreadable: {error}") from None
+        if metadata.get("format") != POLICY_FORMAT:
+            raise PolicyError(f"{folder}: policy format {metadata.get('format')!r}, "
+                              f"this version reads {POLICY_FORMAT}")  # fmt: skip
+        norm = folder / "vecnormalize.pkl"
+        return PolicyFiles(folder / "policy.zip", norm if norm.is_file() else None, metadata)
+    return _run_files(folder)
+
+
+def _run_files(run_dir: Path) -> PolicyFiles:
+    """A ``train`` run folder's best model, described as a policy folder would be."""
+    from ..config import read_yaml
+
+    params = [p for p in run_dir.iterdir() if (p / "args.yml").is_file()]
+    if len(params) != 1 or not (run_dir / "best_model.zip").is_file():
+        raise PolicyError(
+            f"{run_dir}: neither a policy folder (metadata.json) nor a train run with a "
+            "best_model.zip"
+        )
+    args = read_yaml(params[0] / "args.yml")[0]
+    hp = read_yaml(params[0] / "config.yml")[0]
+    config = read_yaml(params[0] / "env_config.yml")[0]
+    norm = run_dir / "best_model_vecnormalize.pkl"
+    metadata = _metadata(args["env"], QuarterCarEnvConfig.model_validate(config),
+                         hp.get("frame_stack"), run_dir)  # fmt: skip
+    return PolicyFiles(run_dir / "best_model.zip", norm if norm.is_file() else None, metadata)
+
+
+def _metadata(env_id: str, config: QuarterCarEnvConfig, frame_stack: int | None,
+              run_dir: Path | None) -> dict[str, Any]:  # fmt: skip
+    return {
+        "format": POLICY_FORMAT,
+        "env_id": env_id,
+        "observation_channels": list(config.observation_layout),
+        "frame_stack": frame_stack or 1,
+        "env_config": config.model_dump(mode="json"),
+        "source_run": None if run_dir is None else str(run_dir),
+    }
+
+
+class TrainedPolicy:
+    """A loaded policy: the SB3 model, its observation statistics and its metadata."""
+
+    def __init__(self, source: str | Path):
+        self.folder = resolve_policy(source)
+        files = _policy_files(self.folder)
+        self.metadata = files.metadata
+        self.env_id: str = files.metadata["env_id"]
+        self.config = QuarterCarEnvConfig.model_validate(files.metadata["env_config"])
+        self.channels = tuple(files.metadata["observation_channels"])
+        self.frame_stack = int(files.metadata["frame_stack"])
+        self._model_path = files.model
+        self.normalization = None
+        if files.normalization is not None:
+            with open(files.normalization, "rb") as f:
+                self.normalization = pickle.load(f)  # VecNormalize without its venv
+
+    @cached_property
+    def model(self):
+        import torch
+        from stable_baselines3 import PPO
+
+        # A small MLP gains nothing from intra-op threads, and torch's spinning OpenMP
+        # workers slow every call 30-fold when another process holds the other core.
+        torch.set_num_threads(1)
+        return PPO.load(self._model_path, device="cpu")
+
+    def check_env(self, env_id: str | None, config: QuarterCarEnvConfig) -> None:
+        """Refuse an env whose id or observation layout is not the policy's."""
+        if env_id is not None and env_id != self.env_id:
+            raise PolicyError(f"policy {self.folder.name} was trained on {self.env_id}, "
+                              f"not {env_id}")  # fmt: skip
+        layout = config.observation_layout
+        if layout != self.channels:
+            raise PolicyError(
+                f"policy {self.folder.name} reads the observation {list(self.channels)}; this "
+                f"env gives {list(layout)}"
+            )
+
+    def act(self, stacked_obs: np.ndarray) -> np.ndarray:
+        """Deterministic actions for raw stacked observations (float32, [n, k * channels])."""
+        obs = stacked_obs
+        if self.normalization is not None:
+            obs = self.normalization.normalize_obs(obs)
+        action, _ = self.model.predict(obs, deterministic=True)
+        return np.clip(np.asarray(action, dtype=np.float64).reshape(-1), -1.0, 1.0)
+
+
+class PolicyState(ControllerState):
+    def __init__(self, n_cars: int, width: int, frame_stack: int) -> None:
+        super().__init__(n_cars)
+        self.previous_action = np.zeros(n_cars)
+        self.stacked = np.zeros((n_cars, width * frame_stack), dtype=np.float32)
+        self.started = False
+
+
+class PolicyController(Controller):
+    """A trained policy as a load controller on sensors (:mod:`regen_suspension.agents.policy`).
+    ``source``: a shipped policy's name or a folder."""
+
+    reads: ClassVar = "sensors"
+    commands: ClassVar = "load"
+    source: str = Field(min_length=1, description="a shipped policy's name or a folder")
+    digest: str | None = Field(None, description="sha256 of its files (policy_digest)")
+    _policy: TrainedPolicy | None = PrivateAttr(None)
+
+    @property
+    def policy(self) -> TrainedPolicy:
+        if self._policy is None:
+            self._policy = TrainedPolicy(self.source)
+            self._check_policy(self._policy)
+        return self._policy
+
+    @staticmethod
+    def _check_policy(policy: TrainedPolicy) -> None:
+        cfg = policy.config
+        if cfg.observation.mode != "sensors" or cfg.observation.preview_distances_m:
+            raise PolicyError(f"policy {policy.folder.name}: the closed loop gives sensors "
+                              "only (no full state, no road preview)")  # fmt: skip
+        if cfg.observation.noise_std or cfg.reward.preference:
+            raise PolicyError(f"policy {policy.folder.name}: observation noise and "
+                              "preference inputs are not rebuilt in the closed loop")  # fmt: skip
+        if cfg.action.rate_limit_per_s is not None:
+            raise PolicyError(f"policy {policy.folder.name}: a rate-limited action map is "
+                              "not rebuilt in the closed loop")  # fmt: skip
+
+    @cached_property
+    def _action_map(self):
+        from ..envs.task import QuarterCarTask
+
+        return QuarterCarTask(self.policy.config, 1)
+
+    @cached_property
+    def _estimator(self) -> BodyVelocityEstimator | None:
+        hz = self.policy.config.observation.body_velocity_estimate_hz
+        return None if hz is None else BodyVelocityEstimator(cutoff_hz=hz)
+
+    def start(self, n_cars: int) -> PolicyState:
+        p = self.policy
+        return PolicyState(n_cars, len(p.channels), p.frame_stack)
+
+    def observation(self, m: Measurements, state: PolicyState) -> np.ndarray:
+        """The env's observation of these measurements (float32, one frame)."""
+        columns = []
+        for name in self.policy.channels:
+            if name in _SENSOR_FIELDS:
+                columns.append(getattr(m, _SENSOR_FIELDS[name]))
+            elif name == "previous_action":
+                columns.append(state.previous_action)
+            elif name == "body_velocity_estimate_m_s":
+                columns.append(self._estimator.update(state, m.body_accel_m_s2, m.dt_s))
+            else:  # pragma: no cover - refused by _check_policy
+                raise PolicyError(f"channel {name!r} is not rebuilt in the closed loop")
+        return np.stack(columns, axis=1).astype(np.float32)
+
+    def command(self, m: Measurements, state: PolicyState) -> np.ndarray:
+        dt = self.policy.config.simulation.control_interval_s
+        if abs(m.dt_s - dt) > 1e-12:
+            raise PolicyError(f"policy {self.policy.folder.name} acts every {dt} s; the loop "
+                              f"runs every {m.dt_s} s")  # fmt: skip
+        frame = self.observation(m, state)
+        width = frame.shape[1]
+        if not state.started:  # VecFrameStack's reset: zeros, then the first frame
+            state.started = True
+        else:
+            state.stacked[:, :-width] = state.stacked[:, width:].copy()
+        state.stacked[:, -width:] = frame
+        action = self.policy.act(state.stacked)
+        state.previous_action = action
+        return self._action_map.load_resistance(action)
+
+
+def export_policy(run_dir: Path, out: Path, which: str = "best") -> Path:
+    """Write a run's model (``best`` or ``final``) as a policy folder ``out`` with its
+    statistics and metadata (the training run's record included); replaced as a whole."""
+    run_dir, out = Path(run_dir), Path(out)
+    files = _run_files(run_dir)
+    params = next(p for p in run_dir.iterdir() if (p / "args.yml").is_file())
+    model = files.model if which == "best" else run_dir / f"{params.name}.zip"
+    norm = files.normalization if which == "best" else params / "vecnormalize.pkl"
+    if not model.is_file():
+        raise PolicyError(f"{run_dir}: no {which} model ({model.name})")
+    metadata = dict(files.metadata, which=which)
+    record = params / "run.json"
+    if record.is_file():
+        metadata["training"] = json.loads(record.read_text())
+    evaluations = run_dir / "evaluations.npz"
+    if evaluations.is_file():
+        with np.load(evaluations) as ev:
+            metadata["evaluations"] = {k: ev[k].tolist() for k in ev.files}
+    tmp = out.with_name(out.name + ".tmp")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    shutil.copyfile(model, tmp / "policy.zip")
+    if norm is not None and norm.is_file():
+        shutil.copyfile(norm, tmp / "vecnormalize.pkl")
+    write_atomic(tmp / "metadata.json", dumps(_jsonable(metadata)).encode())
+    if out.exists():
+        shutil.rmtree(out)
+    tmp.rename(out)
+    return out
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, Mapping):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, float) and not np.isfinite(value):
+        return None
+    return value
