@@ -408,6 +408,9 @@ def train(
     import torch
     from stable_baselines3 import PPO
 
+    from ..provenance import git_commit
+
+    commit = git_commit()  # of the code this process runs, before anyone commits more
     given = dict(args or {}) if not isinstance(args, TrainArgs) else args.model_dump()
     if resume:
         if run_dir is None:
@@ -463,13 +466,15 @@ def train(
     if model.num_timesteps >= total:
         _save_model_atomic(model, paths.root / f"{paths.name}.zip")
         _save_normalization_atomic(_normalization(env), paths.params / "vecnormalize.pkl")
-        _write_run_record(paths, args, hp, total, model.num_timesteps, wall, rate, resumed_from)
+        _write_run_record(paths, args, hp, total, model.num_timesteps, wall, rate, resumed_from,
+                          commit)  # fmt: skip
     return TrainResult(paths.root, model.num_timesteps, wall, rate, resumed_from)
 
 
-def _write_run_record(paths, args, hp, total, steps, wall, rate, resumed_from) -> None:
+def _write_run_record(paths, args, hp, total, steps, wall, rate, resumed_from, commit) -> None:
     record = provenance({"args": args.model_dump(mode="json"),
                          "hyperparameters": hp.model_dump(mode="json")})  # fmt: skip
+    record["git_commit"] = commit  # the last session's, taken at its start
     record.update({
         "command": shlex.join(["regen-suspension", *sys.argv[1:]]) if sys.argv else None,
         "algo": ALGO, "env_id": args.env, "seed": args.seed,

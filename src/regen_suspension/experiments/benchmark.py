@@ -291,9 +291,9 @@ def units(spec: BenchmarkSpec) -> list[Unit]:
                     for e in spec.controllers]  # fmt: skip
 
 
-#: The package's sources a unit's rows depend on (the physics, the metrics, the controllers, the env
-#: code a policy rebuilds its observation and action map with, and
-#: closed loop, the configs, the roads and laws a unit is built from); the report's code,
+#: The package's sources a unit's rows depend on (the physics, the metrics, the controllers and
+#: closed loop, the env code a policy rebuilds its observation and action map with, the
+#: configs, the roads and laws a unit is built from); the report's code,
 #: which only reads the rows, is not among them, so a change there reuses the saved units.
 UNIT_SOURCES = ("physics/*.py", "metrics/*.py", "agents/*.py", "envs/*.py", "config.py",
                 "_numba_cache.py", "experiments/benchmark.py",
