@@ -432,6 +432,11 @@ def benchmark(spec_file: Path, out_dir: Path | None, workers: int | None, no_pro
         click.echo(f"class {b['road_class']} {b['speed_m_s']:g} m/s: best fixed load {load}, "
                    f"a_w {b['weighted_rms_accel']:.4f}, "
                    f"{b['mean_harvested_power_w']:.2f} W")  # fmt: skip
+    if any(e.controller.startswith("ppo:") for e in spec.controllers):
+        from .experiments.ppo_report import write_report
+
+        write_report(out_dir, spec)
+        click.echo(f"PPO report (training seeds, fronts) in {out_dir}/report.md")
     click.echo(f"results in {out_dir}/ (summary.md, summary.csv, runs.parquet, figures)")
 
 
