@@ -367,6 +367,8 @@ def train(config_file, env_id, seed, timesteps, run_dir, resume, overrides, eval
         raise click.UsageError(_validation_message(error)) from None
     except (ValueError, FileNotFoundError, FileExistsError, ConfigFileError) as error:
         raise click.UsageError(str(error)) from None
+    except ImportError as error:  # the train extra, or tensorboard for --tensorboard-log
+        raise click.ClickException(str(error)) from None
     click.echo(
         f"{result.run_dir}: {result.num_timesteps} timesteps, {result.wall_time_s:.0f} s "
         f"of training, {result.env_steps_per_s:.0f} env-steps/s in this session"

@@ -55,6 +55,8 @@ def trained_folder() -> Path:
 def resolve_policy(source: str | Path) -> Path:
     """A shipped policy by name (``agents/trained/<name>``), or a folder: a policy folder or
     a ``train`` run folder (its best model)."""
+    if not str(source).strip():  # Path("") is the working directory
+        raise PolicyError("policy: empty name; give a shipped policy's name or a folder")
     source = Path(source)
     if len(source.parts) == 1 and (trained_folder() / source).is_dir():
         return trained_folder() / source
@@ -85,23 +87,47 @@ class PolicyFiles:
     metadata: dict[str, Any]
 
 
+#: the metadata a policy needs, with its JSON type
+_METADATA_KEYS = {"env_id": str, "observation_channels": list, "frame_stack": int,
+                  "env_config": dict}  # fmt: skip
+
+
 def _policy_files(folder: Path) -> PolicyFiles:
-    if (folder / "metadata.json").is_file():
+    path = folder / "metadata.json"
+    if path.is_file():
         try:
-            metadata = json.loads((folder / "metadata.json").read_text())
+            metadata = json.loads(path.read_text())
         except (OSError, ValueError) as error:
-            raise PolicyError(f"{folder}/metadata.json: unreadable: {error}") from None
+            raise PolicyError(f"{path}: unreadable: {error}") from None
+        if not isinstance(metadata, dict):
+            raise PolicyError(f"{path}: expected a JSON object, got {type(metadata).__name__}")
         if metadata.get("format") != POLICY_FORMAT:
             raise PolicyError(f"{folder}: policy format {metadata.get('format')!r}, "
                               f"this version reads {POLICY_FORMAT}")  # fmt: skip
+        for key, kind in _METADATA_KEYS.items():
+            value = metadata.get(key)
+            if not isinstance(value, kind) or isinstance(value, bool):
+                raise PolicyError(f"{path}: {key} must be a JSON {kind.__name__}; got "
+                                  f"{value!r}")  # fmt: skip
         norm = folder / "vecnormalize.pkl"
         return PolicyFiles(folder / "policy.zip", norm if norm.is_file() else None, metadata)
     return _run_files(folder)
 
 
+def _normalizes(metadata: Mapping[str, Any]) -> bool | None:
+    """Whether the policy reads normalized observations: the metadata's ``normalize``, else
+    its training run's hyperparameters; None if neither says (an older export)."""
+    if isinstance(metadata.get("normalize"), bool):
+        return metadata["normalize"]
+    hp = (metadata.get("training") or {}).get("hyperparameters") or {}
+    return None if "normalize" not in hp else hp["normalize"] is not False
+
+
 def _run_files(run_dir: Path) -> PolicyFiles:
     """A ``train`` run folder's best model, described as a policy folder would be."""
-    from ..config import read_yaml
+    from ..config import ConfigFileError, load_model_file
+    from .ppo_config import PpoHyperparameters
+    from .training import TrainArgs
 
     params = [p for p in run_dir.iterdir() if (p / "args.yml").is_file()]
     if len(params) != 1 or not (run_dir / "best_model.zip").is_file():
@@ -109,22 +135,26 @@ def _run_files(run_dir: Path) -> PolicyFiles:
             f"{run_dir}: neither a policy folder (metadata.json) nor a train run with a "
             "best_model.zip"
         )
-    args = read_yaml(params[0] / "args.yml")[0]
-    hp = read_yaml(params[0] / "config.yml")[0]
-    config = read_yaml(params[0] / "env_config.yml")[0]
+    try:
+        args = load_model_file(TrainArgs, params[0] / "args.yml")
+        hp = load_model_file(PpoHyperparameters, params[0] / "config.yml")
+        config = load_model_file(QuarterCarEnvConfig, params[0] / "env_config.yml")
+    except ConfigFileError as error:
+        raise PolicyError(f"{run_dir}: not a readable train run: {error}") from None
     norm = run_dir / "best_model_vecnormalize.pkl"
-    metadata = _metadata(args["env"], QuarterCarEnvConfig.model_validate(config),
-                         hp.get("frame_stack"), run_dir)  # fmt: skip
+    metadata = _metadata(args.env, config, hp.frame_stack, hp.normalize_kwargs is not None,
+                         run_dir)  # fmt: skip
     return PolicyFiles(run_dir / "best_model.zip", norm if norm.is_file() else None, metadata)
 
 
 def _metadata(env_id: str, config: QuarterCarEnvConfig, frame_stack: int | None,
-              run_dir: Path | None) -> dict[str, Any]:  # fmt: skip
+              normalize: bool, run_dir: Path | None) -> dict[str, Any]:  # fmt: skip
     return {
         "format": POLICY_FORMAT,
         "env_id": env_id,
         "observation_channels": list(config.observation_layout),
         "frame_stack": frame_stack or 1,
+        "normalize": normalize,
         "env_config": config.model_dump(mode="json"),
         "source_run": None if run_dir is None else str(run_dir),
     }
@@ -138,14 +168,32 @@ class TrainedPolicy:
         files = _policy_files(self.folder)
         self.metadata = files.metadata
         self.env_id: str = files.metadata["env_id"]
-        self.config = QuarterCarEnvConfig.model_validate(files.metadata["env_config"])
+        self.config = _env_config(self.folder, files.metadata["env_config"])
         self.channels = tuple(files.metadata["observation_channels"])
-        self.frame_stack = int(files.metadata["frame_stack"])
+        self.frame_stack = files.metadata["frame_stack"]
+        where = f"policy {self.folder}"
+        layout = self.config.observation_layout
+        if self.channels != layout:
+            raise PolicyError(f"{where}: observation_channels {list(self.channels)} are not "
+                              f"its env_config's {list(layout)}")  # fmt: skip
+        if self.frame_stack < 1:
+            raise PolicyError(f"{where}: frame_stack must be >= 1; got {self.frame_stack}")
+        if not files.model.is_file():
+            raise PolicyError(f"{where}: no model file {files.model.name}")
+        normalizes = _normalizes(files.metadata)
+        if normalizes is not None and normalizes != (files.normalization is not None):
+            raise PolicyError(f"{where}: it was trained {'with' if normalizes else 'without'} "
+                              "observation normalization, but its statistics file is "
+                              f"{'missing' if normalizes else 'there'}")  # fmt: skip
         self._model_path = files.model
         self.normalization = None
         if files.normalization is not None:
-            with open(files.normalization, "rb") as f:
-                self.normalization = pickle.load(f)  # VecNormalize without its venv
+            self.normalization = _statistics(files.normalization, self.observation_size)
+
+    @property
+    def observation_size(self) -> int:
+        """The policy's input: ``frame_stack`` frames of the channels."""
+        return len(self.channels) * self.frame_stack
 
     @cached_property
     def model(self):
@@ -155,7 +203,17 @@ class TrainedPolicy:
         # A small MLP gains nothing from intra-op threads, and torch's spinning OpenMP
         # workers slow every call 30-fold when another process holds the other core.
         torch.set_num_threads(1)
-        return PPO.load(self._model_path, device="cpu")
+        try:
+            model = PPO.load(self._model_path, device="cpu")
+        except Exception as error:  # a damaged zip raises anything (ValueError, KeyError...)
+            raise PolicyError(f"{self._model_path}: not a readable SB3 PPO model "
+                              f"({type(error).__name__}: {error})") from None  # fmt: skip
+        spaces = (model.observation_space.shape, model.action_space.shape)
+        if spaces != ((self.observation_size,), (1,)):
+            raise PolicyError(f"{self._model_path}: the model reads {spaces[0]} and acts "
+                              f"{spaces[1]}; its metadata says ({self.observation_size},) "
+                              "(frame_stack x channels) and (1,)")  # fmt: skip
+        return model
 
     def check_env(self, env_id: str | None, config: QuarterCarEnvConfig) -> None:
         """Refuse an env whose id or observation layout is not the policy's."""
@@ -176,6 +234,35 @@ class TrainedPolicy:
             obs = self.normalization.normalize_obs(obs)
         action, _ = self.model.predict(obs, deterministic=True)
         return np.clip(np.asarray(action, dtype=np.float64).reshape(-1), -1.0, 1.0)
+
+
+def _env_config(folder: Path, data: Mapping[str, Any]) -> QuarterCarEnvConfig:
+    from pydantic import ValidationError
+
+    try:
+        return QuarterCarEnvConfig.model_validate(data)
+    except ValidationError as error:
+        problems = "; ".join(
+            f"env_config.{'.'.join(str(p) for p in e['loc']) or '(top level)'}: "
+            f"{e['msg'].removeprefix('Value error, ')}"
+            for e in error.errors(include_url=False)
+        )
+        raise PolicyError(f"policy {folder}: its env spec does not validate: {problems}") from None
+
+
+def _statistics(path: Path, size: int):
+    """A saved ``VecNormalize`` (without its venv) whose observation statistics fit ``size``."""
+    try:
+        with open(path, "rb") as f:
+            norm = pickle.load(f)
+        shape = norm.obs_rms.mean.shape
+    except Exception as error:  # unpickling raises anything
+        raise PolicyError(f"{path}: not readable observation statistics "
+                          f"({type(error).__name__}: {error})") from None  # fmt: skip
+    if shape != (size,):
+        raise PolicyError(f"{path}: statistics of {shape} observations; the policy reads "
+                          f"({size},)")  # fmt: skip
+    return norm
 
 
 class PolicyState(ControllerState):
@@ -205,16 +292,19 @@ class PolicyController(Controller):
 
     @staticmethod
     def _check_policy(policy: TrainedPolicy) -> None:
-        cfg = policy.config
-        if cfg.observation.mode != "sensors" or cfg.observation.preview_distances_m:
-            raise PolicyError(f"policy {policy.folder.name}: the closed loop gives sensors "
-                              "only (no full state, no road preview)")  # fmt: skip
-        if cfg.observation.noise_std or cfg.reward.preference:
-            raise PolicyError(f"policy {policy.folder.name}: observation noise and "
-                              "preference inputs are not rebuilt in the closed loop")  # fmt: skip
-        if cfg.action.rate_limit_per_s is not None:
-            raise PolicyError(f"policy {policy.folder.name}: a rate-limited action map is "
-                              "not rebuilt in the closed loop")  # fmt: skip
+        cfg, name = policy.config, policy.folder.name
+        unsupported = {  # the env's features the closed loop does not rebuild
+            "observation.mode: full_state": cfg.observation.mode != "sensors",
+            "observation.preview_distances_m": bool(cfg.observation.preview_distances_m),
+            "observation.noise_std": any(std > 0 for std in cfg.observation.noise_std.values()),
+            "reward.preference": cfg.reward.preference,
+            "action.rate_limit_per_s": cfg.action.rate_limit_per_s is not None,
+        }
+        used = [key for key, on in unsupported.items() if on]
+        if used:
+            raise PolicyError(f"policy {name} was trained with {', '.join(used)}: the closed "
+                              "loop gives the sensors only, noiseless, and applies the action "
+                              "unlimited")  # fmt: skip
 
     @cached_property
     def _action_map(self):
@@ -266,12 +356,20 @@ def export_policy(run_dir: Path, out: Path, which: str = "best") -> Path:
     """Write a run's model (``best`` or ``final``) as a policy folder ``out`` with its
     statistics and metadata (the training run's record included); replaced as a whole."""
     run_dir, out = Path(run_dir), Path(out)
+    if which not in ("best", "final"):
+        raise PolicyError(f"export_policy: which must be 'best' or 'final'; got {which!r}")
     files = _run_files(run_dir)
     params = next(p for p in run_dir.iterdir() if (p / "args.yml").is_file())
     model = files.model if which == "best" else run_dir / f"{params.name}.zip"
-    norm = files.normalization if which == "best" else params / "vecnormalize.pkl"
+    norm = (
+        run_dir / "best_model_vecnormalize.pkl" if which == "best" else params / "vecnormalize.pkl"
+    )
     if not model.is_file():
         raise PolicyError(f"{run_dir}: no {which} model ({model.name})")
+    if files.metadata["normalize"] and not norm.is_file():
+        raise PolicyError(f"{run_dir}: the run normalizes its observations, but the {which} "
+                          f"model's statistics ({norm.name}) are missing")  # fmt: skip
+    norm = norm if files.metadata["normalize"] else None
     metadata = dict(files.metadata, which=which)
     record = params / "run.json"
     if record.is_file():
@@ -284,7 +382,7 @@ def export_policy(run_dir: Path, out: Path, which: str = "best") -> Path:
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
     shutil.copyfile(model, tmp / "policy.zip")
-    if norm is not None and norm.is_file():
+    if norm is not None:
         shutil.copyfile(norm, tmp / "vecnormalize.pkl")
     write_atomic(tmp / "metadata.json", dumps(_jsonable(metadata)).encode())
     if out.exists():

@@ -12,18 +12,24 @@ call or a ``{...}`` literal of literals, where an activation is ``nn.Tanh``/``nn
 from __future__ import annotations
 
 import ast
+import math
+import re
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import Field, field_validator, model_validator
+from pydantic import Field, ValidationError, field_validator, model_validator
 
-from ..config import ConfigFileError, FrozenModel, read_yaml, shipped_folder
+from ..config import ConfigFileError, FrozenModel, _located_errors, read_yaml, shipped_folder
 
 #: the activations a policy_kwargs expression may name (torch.nn classes)
 ACTIVATIONS = ("Tanh", "ReLU", "ELU", "LeakyReLU", "SiLU", "GELU")
 POLICY_KWARGS = ("net_arch", "activation_fn", "log_std_init", "ortho_init")
 NORMALIZE_KWARGS = ("norm_obs", "norm_reward", "clip_obs", "clip_reward", "gamma", "epsilon")
+#: the network's bounds: a deeper or wider MLP is no load controller, and fills the memory
+MAX_LAYERS, MAX_WIDTH = 8, 4096
+#: the largest rollout (n_steps x n_envs transitions): SB3 allocates its buffer up front
+MAX_ROLLOUT = 2**22
 
 
 def parse_expression(text: str, what: str) -> dict[str, Any]:
@@ -34,13 +40,17 @@ def parse_expression(text: str, what: str) -> dict[str, Any]:
     except SyntaxError as error:
         raise ValueError(f"{what}: {text!r} is not an expression: {error.msg}") from None
     if isinstance(tree, ast.Call) and isinstance(tree.func, ast.Name) and tree.func.id == "dict":
-        if tree.args:
-            raise ValueError(f"{what}: dict(...) takes keyword arguments only; got {text!r}")
+        if tree.args or any(kw.arg is None for kw in tree.keywords):
+            raise ValueError(f"{what}: dict(...) takes key=value arguments only; got {text!r}")
         items = [(kw.arg, kw.value) for kw in tree.keywords]
     elif isinstance(tree, ast.Dict) and all(isinstance(k, ast.Constant) for k in tree.keys):
         items = [(k.value, v) for k, v in zip(tree.keys, tree.values, strict=True)]
     else:
         raise ValueError(f"{what}: expected dict(...) or a {{...}} literal; got {text!r}")
+    keys = [key for key, _ in items]
+    repeated = sorted({str(key) for key in keys if keys.count(key) > 1})
+    if repeated:  # Python refuses dict(a=1, a=2) and keeps the last of {'a': 1, 'a': 2}
+        raise ValueError(f"{what}: {', '.join(repeated)} given twice in {text!r}")
     return {key: _value(node, what, key) for key, node in items}
 
 
@@ -74,8 +84,9 @@ class PolicyKwargs(FrozenModel):
     def _positive_layers(cls, value):
         layers = value.values() if isinstance(value, dict) else [value]
         for sizes in layers:
-            if not sizes or any(not 1 <= n <= 4096 for n in sizes):
-                raise ValueError(f"net_arch: layer sizes must be 1..4096, at least one; {value}")
+            if not 1 <= len(sizes) <= MAX_LAYERS or any(not 1 <= n <= MAX_WIDTH for n in sizes):
+                raise ValueError(f"net_arch: 1..{MAX_LAYERS} layers of 1..{MAX_WIDTH} units; "
+                                 f"got {value}")  # fmt: skip
         return value
 
     def sb3(self) -> dict[str, Any]:
@@ -114,7 +125,7 @@ class PpoHyperparameters(FrozenModel):
     policy: Literal["MlpPolicy"] = "MlpPolicy"
     normalize: bool | NormalizeKwargs = True
     frame_stack: int | None = Field(None, ge=1, le=64)
-    n_steps: int = Field(256, ge=1)
+    n_steps: int = Field(256, ge=1, le=MAX_ROLLOUT)
     batch_size: int = Field(2048, ge=2)
     n_epochs: int = Field(5, ge=1, le=100)
     learning_rate: Schedule = 3e-4
@@ -128,21 +139,21 @@ class PpoHyperparameters(FrozenModel):
     normalize_advantage: bool = True
     policy_kwargs: PolicyKwargs = Field(default_factory=PolicyKwargs)
 
-    @model_validator(mode="before")
+    @field_validator("n_timesteps", mode="before")
     @classmethod
-    def _zoo_forms(cls, data: Any) -> Any:
-        """The zoo's spellings: ``n_timesteps: !!float 2e7`` (a whole float), and
-        ``policy_kwargs``/``normalize`` as expression strings."""
-        if not isinstance(data, Mapping):
-            return data
-        data = dict(data)
-        steps = data.get("n_timesteps")
-        if isinstance(steps, float) and steps.is_integer():
-            data["n_timesteps"] = int(steps)
-        for key in ("policy_kwargs", "normalize"):
-            if isinstance(data.get(key), str):
-                data[key] = parse_expression(data[key], key)
-        return data
+    def _whole_float(cls, value: Any) -> Any:
+        """The zoo's ``n_timesteps: !!float 2e7``: a float, if whole."""
+        if isinstance(value, float) and math.isfinite(value):
+            if not value.is_integer():
+                raise ValueError(f"{value!r} is not a whole number of timesteps")
+            return int(value)
+        return value
+
+    @field_validator("policy_kwargs", "normalize", mode="before")
+    @classmethod
+    def _expression(cls, value: Any, info) -> Any:
+        """The zoo's ``policy_kwargs``/``normalize`` as expression strings."""
+        return parse_expression(value, info.field_name) if isinstance(value, str) else value
 
     @field_validator("learning_rate", "clip_range")
     @classmethod
@@ -155,6 +166,9 @@ class PpoHyperparameters(FrozenModel):
     @model_validator(mode="after")
     def _whole_minibatches(self) -> PpoHyperparameters:
         rollout = self.n_steps * self.n_envs
+        if rollout > MAX_ROLLOUT:
+            raise ValueError(f"n_steps x n_envs = {rollout} transitions per rollout exceeds "
+                             f"{MAX_ROLLOUT} (SB3 holds the whole rollout in memory)")  # fmt: skip
         if rollout % self.batch_size:
             raise ValueError(
                 f"batch_size {self.batch_size} must divide n_steps x n_envs = {rollout} (SB3 "
@@ -183,14 +197,17 @@ class PpoHyperparameters(FrozenModel):
         return kwargs
 
 
+_LINEAR = re.compile(r"lin_[0-9.eE+-]+")
+
+
 def _schedule_start(value: Schedule, what: str) -> float:
     if isinstance(value, str):
-        if not value.startswith("lin_"):
-            raise ValueError(f"{what}: {value!r} is neither a number nor lin_<start>")
-        try:
-            return float(value[4:])
+        try:  # float() alone would take "lin_ 1e-3", "lin_1_0" and "lin_nan"
+            if _LINEAR.fullmatch(value):
+                return float(value[4:])
         except ValueError:
-            raise ValueError(f"{what}: {value!r}: lin_ must be followed by a number") from None
+            pass
+        raise ValueError(f"{what}: {value!r} is neither a number nor lin_<start>, e.g. lin_3e-4")
     return float(value)
 
 
@@ -229,8 +246,13 @@ def load_hyperparameters(env_id: str, path: str | Path | None = None) -> PpoHype
         raise ConfigFileError(
             f"{path}: no entry for env {env_id!r}; it has {', '.join(map(str, data))}"
         )
+    entry = data[env_id]
+    if entry is not None and not isinstance(entry, Mapping):
+        raise ConfigFileError(f"{path}:{lines.get((env_id,), 1)}: {env_id}: expected a mapping "
+                              f"of hyperparameters, got {type(entry).__name__}")  # fmt: skip
     try:
-        return PpoHyperparameters.model_validate(data[env_id] or {})
-    except ValueError as error:
-        line = lines.get((env_id,), 1)
-        raise ConfigFileError(f"{path}:{line}: {env_id}: {error}") from None
+        return PpoHyperparameters.model_validate(entry or {})
+    except ValidationError as error:
+        # the entry's lines by the key path inside it, so that each error names its line
+        inside = {key[1:]: line for key, line in lines.items() if key[:1] == (env_id,)}
+        raise ConfigFileError(f"{env_id}: " + _located_errors(path, error, inside)) from None

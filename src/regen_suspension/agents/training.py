@@ -28,11 +28,16 @@ and holds the model with its optimizer, the normalization (with the running retu
 ``VecNormalize`` does not pickle), the environments' whole state (simulator, roads, episode
 counters, random streams, frame stack), the torch / numpy / Python random states, and the
 evaluation schedule and history. With one torch thread, the resumed run repeats the
-uninterrupted one bit for bit (tested). Loading a checkpoint unpickles it: only trusted files.
+uninterrupted one bit for bit (tested). A resume reads the run's recorded ``args.yml``,
+``config.yml`` and ``env_config.yml`` (not the shipped spec, which may have changed), and the
+newest checkpoint whose files are all there; a damaged one is an error naming the checkpoint to
+fall back to (delete the damaged files), never a silent fallback. A finished run (``run.json``)
+is not resumed. Loading a checkpoint unpickles it: only trusted files.
 """
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import io
 import os
@@ -122,6 +127,9 @@ class Schedule:
     best_mean_reward: float = -np.inf
     evaluations: Evaluations = field(default_factory=Evaluations)
     wall_time_s: float = 0.0  # training wall time before this process
+    #: each session's commit (a resume on other code may not repeat the run; a class default,
+    #: not a factory, so that a checkpoint written before this field unpickles)
+    git_commits: tuple[str | None, ...] = ()
 
 
 # -- environments ------------------------------------------------------------------------------
@@ -209,10 +217,16 @@ class RunPaths:
                 self.root / f"rl_model_vecnormalize_{t}_steps.pkl",
                 self.root / f"rl_model_resume_{t}_steps.pkl")  # fmt: skip
 
-    def latest_checkpoint(self) -> int | None:
+    def complete_checkpoints(self, normalized: bool = True) -> list[int]:
+        """The timesteps of the checkpoints whose files are all there (the normalization's
+        only if the run normalizes), in order."""
         steps = sorted(int(m[1]) for p in self.root.glob("rl_model_resume_*_steps.pkl")
                        if (m := _CHECKPOINT.fullmatch(p.name)))  # fmt: skip
-        complete = [t for t in steps if all(p.exists() for p in self.checkpoint(t))]
+        needed = slice(None) if normalized else slice(0, 3, 2)  # model, [statistics,] state
+        return [t for t in steps if all(p.is_file() for p in self.checkpoint(t)[needed])]
+
+    def latest_checkpoint(self, normalized: bool = True) -> int | None:
+        complete = self.complete_checkpoints(normalized)
         return complete[-1] if complete else None
 
 
@@ -252,6 +266,10 @@ def _set_rng_states(states: Mapping[str, Any]) -> None:
     torch.set_rng_state(states["torch"])
     np.random.set_state(states["numpy"])  # noqa: NPY002
     random.setstate(states["python"])
+
+
+class CheckpointError(ValueError):
+    """A checkpoint that cannot be resumed from (damaged, or not this run's)."""
 
 
 class StopTraining(Exception):
@@ -347,6 +365,7 @@ def _make_callback(paths: RunPaths, args: TrainArgs, total: int, evaluation: Hel
                     schedule.best_mean_reward,
                     copy.deepcopy(schedule.evaluations),
                     elapsed,
+                    schedule.git_commits,
                 ),
             }
             _save_normalization_atomic(norm, norm_path)
@@ -417,25 +436,30 @@ def train(
             raise ValueError("--resume needs --run-dir: the run to continue")
         if hyperparameters is not None:
             raise ValueError("--resume uses the run's recorded config.yml; drop --config")
-        args, hp = _recorded_run(Path(run_dir), given)
+        args, hp, config = _recorded_run(Path(run_dir), given)
     else:
         args = TrainArgs.model_validate(given)
         env_spec_name(args.env)  # an id this package trains on, before its hyperparameters
         hp = load_hyperparameters(args.env, hyperparameters)
-    config = load_env_config(env_spec_name(args.env), args.overrides or None)
+        config = load_env_config(env_spec_name(args.env), args.overrides or None)
     total = args.timesteps or hp.n_timesteps
     torch.set_num_threads(args.torch_threads)
     torch.use_deterministic_algorithms(True)
     if args.tensorboard_log is not None:
         _check_tensorboard()
     paths = RunPaths(run_dir or next_run_dir(args.env), args.env)
+    if paths.root.exists() and not paths.root.is_dir():
+        raise FileExistsError(f"{paths.root} is a file, not a run folder")
     evaluation = HeldOutEvaluation(config, hp, args.eval_episodes)
     resumed_from = None
     if resume:
-        resumed_from = paths.latest_checkpoint()
+        if (paths.params / "run.json").is_file():  # written last, once the run is done
+            raise FileExistsError(f"{paths.root} is finished ({paths.name}.zip, run.json): "
+                                  "nothing to resume; train a new --run-dir")  # fmt: skip
+        resumed_from = paths.latest_checkpoint(hp.normalize_kwargs is not None)
         if resumed_from is None:
             raise FileNotFoundError(f"{paths.root}: no complete checkpoint to resume from")
-        model, env, schedule = _load_checkpoint(paths, resumed_from, hp)
+        model, env, schedule = _load_checkpoint(paths, resumed_from, hp, config)
         model.tensorboard_log = args.tensorboard_log
     else:
         if paths.root.exists() and any(paths.root.iterdir()):
@@ -446,11 +470,15 @@ def train(
         _write_yaml(paths.params / "config.yml", hp.model_dump(mode="json"))
         _write_yaml(paths.params / "args.yml", args.model_dump(mode="json"))
         _write_yaml(paths.params / "env_config.yml", config.model_dump(mode="json"))
-        venv = QuarterCarSB3VecEnv(hp.n_envs, config, seed=TRAIN_SEED_BASE + 4096 * args.seed)
+        venv = QuarterCarSB3VecEnv(hp.n_envs, config)
         env = wrap(venv, hp, training=True)
         model = PPO(hp.policy, env, seed=args.seed, device="cpu", verbose=0,
                     tensorboard_log=args.tensorboard_log, **hp.ppo_kwargs())  # fmt: skip
+        # after PPO, which seeds env i with seed + i for the first reset: seeds 0 and 1 would
+        # share all their envs' streams but one
+        venv.seed(TRAIN_SEED_BASE + 4096 * args.seed)
         schedule = Schedule(next_eval=args.eval_freq, next_save=args.save_freq)
+    schedule.git_commits = (*schedule.git_commits, commit)
     callback = _make_callback(paths, args, total, evaluation, schedule, progress, stop_after)
     started, start_steps = time.perf_counter(), model.num_timesteps
     if total > model.num_timesteps:
@@ -467,14 +495,16 @@ def train(
         _save_model_atomic(model, paths.root / f"{paths.name}.zip")
         _save_normalization_atomic(_normalization(env), paths.params / "vecnormalize.pkl")
         _write_run_record(paths, args, hp, total, model.num_timesteps, wall, rate, resumed_from,
-                          commit)  # fmt: skip
+                          schedule.git_commits)  # fmt: skip
     return TrainResult(paths.root, model.num_timesteps, wall, rate, resumed_from)
 
 
-def _write_run_record(paths, args, hp, total, steps, wall, rate, resumed_from, commit) -> None:
+def _write_run_record(paths, args, hp, total, steps, wall, rate, resumed_from,
+                      commits) -> None:  # fmt: skip
     record = provenance({"args": args.model_dump(mode="json"),
                          "hyperparameters": hp.model_dump(mode="json")})  # fmt: skip
-    record["git_commit"] = commit  # the last session's, taken at its start
+    record["git_commit"] = commits[-1]  # the last session's, taken at its start
+    record["session_git_commits"] = list(commits)  # every session's, in order
     record.update({
         "command": shlex.join(["regen-suspension", *sys.argv[1:]]) if sys.argv else None,
         "algo": ALGO, "env_id": args.env, "seed": args.seed,
@@ -487,9 +517,12 @@ def _write_run_record(paths, args, hp, total, steps, wall, rate, resumed_from, c
     write_atomic(paths.params / "run.json", dumps(record).encode())
 
 
-def _recorded_run(run_dir: Path, given: Mapping[str, Any]) -> tuple[TrainArgs, PpoHyperparameters]:
-    """The run's own arguments and hyperparameters; a given option that differs is refused."""
-    from ..config import read_yaml
+def _recorded_run(
+    run_dir: Path, given: Mapping[str, Any]
+) -> tuple[TrainArgs, PpoHyperparameters, QuarterCarEnvConfig]:
+    """The run's own arguments, hyperparameters and env spec (as recorded: the shipped spec
+    may have changed since); a given option that differs is refused."""
+    from ..config import load_model_file
 
     params = None
     for candidate in run_dir.iterdir() if run_dir.is_dir() else ():
@@ -497,7 +530,10 @@ def _recorded_run(run_dir: Path, given: Mapping[str, Any]) -> tuple[TrainArgs, P
             params = candidate
     if params is None:
         raise FileNotFoundError(f"{run_dir}: not a run folder (no <env>/args.yml)")
-    recorded = TrainArgs.model_validate(read_yaml(params / "args.yml")[0])
+    recorded = load_model_file(TrainArgs, params / "args.yml")
+    if params.name != env_name(recorded.env):
+        raise FileNotFoundError(f"{params}/args.yml: a run of {recorded.env}, filed under "
+                                f"{params.name}")  # fmt: skip
     for name, value in given.items():
         if name not in TrainArgs.model_fields:
             raise ValueError(f"unknown train argument {name!r}")
@@ -506,30 +542,64 @@ def _recorded_run(run_dir: Path, given: Mapping[str, Any]) -> tuple[TrainArgs, P
                 f"--resume continues {run_dir} as recorded: its {name} is "
                 f"{getattr(recorded, name)!r}, not {value!r}"
             )
-    hp = PpoHyperparameters.model_validate(read_yaml(params / "config.yml")[0])
-    return recorded, hp
+    hp = load_model_file(PpoHyperparameters, params / "config.yml")
+    return recorded, hp, load_model_file(QuarterCarEnvConfig, params / "env_config.yml")
 
 
-def _load_checkpoint(paths: RunPaths, t: int, hp: PpoHyperparameters):
+_RESUME_KEYS = {"num_timesteps", "rng", "env", "stacked_obs", "returns", "schedule"}
+
+
+def _load_checkpoint(paths: RunPaths, t: int, hp: PpoHyperparameters,
+                     config: QuarterCarEnvConfig):  # fmt: skip
+    """The model, its wrapped env and the schedule of checkpoint ``t``. A damaged file (a
+    truncated copy, another program's) is a :class:`CheckpointError` naming it and the
+    previous complete checkpoint: deleting the damaged one resumes from there, as exactly
+    (no silent fallback, which would hide the damage and redo work unasked)."""
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecFrameStack, VecNormalize
 
     model_path, norm_path, resume_path = paths.checkpoint(t)
-    state = pickle.loads(resume_path.read_bytes())
+    with _reading(paths, t, hp, resume_path):
+        state = pickle.loads(resume_path.read_bytes())
+        if not isinstance(state, dict) or not state.keys() >= _RESUME_KEYS:
+            raise ValueError(f"not a resume state (a mapping of {sorted(_RESUME_KEYS)})")
+        if state["num_timesteps"] != t or not isinstance(state["env"], QuarterCarSB3VecEnv):
+            raise ValueError(f"not the state of this run at {t} timesteps")
     adapter: QuarterCarSB3VecEnv = state["env"]
+    if adapter.venv.config != config or adapter.num_envs != hp.n_envs:
+        raise CheckpointError(f"{resume_path}: its envs are not the run's ({hp.n_envs} of "
+                              f"{paths.name}/env_config.yml): another run's checkpoint, or "
+                              "one written by other code")  # fmt: skip
     env = adapter
     if hp.frame_stack:
         env = VecFrameStack(adapter, hp.frame_stack)
         env.stacked_obs = state["stacked_obs"]
     if hp.normalize_kwargs is not None:
-        env = VecNormalize.load(str(norm_path), env)
+        with _reading(paths, t, hp, norm_path):
+            env = VecNormalize.load(str(norm_path), env)
         env.returns = state["returns"]
-    model = PPO.load(model_path, env=env, device="cpu", force_reset=False)  # keeps _last_obs
+    with _reading(paths, t, hp, model_path):  # keeps _last_obs:
+        model = PPO.load(model_path, env=env, device="cpu", force_reset=False)
     adapter._reset_seeds()  # PPO.load seeds the env for a reset that a resume never does
     _set_rng_states(state["rng"])  # after load, which re-seeds them
     if model.num_timesteps != t:
-        raise RuntimeError(f"{model_path}: holds {model.num_timesteps} timesteps, not {t}")
+        raise CheckpointError(f"{model_path}: holds {model.num_timesteps} timesteps, not {t}")
     return model, env, state["schedule"]
+
+
+@contextlib.contextmanager
+def _reading(paths: RunPaths, t: int, hp: PpoHyperparameters, path: Path):
+    """Any error reading a checkpoint's file as a :class:`CheckpointError` saying what to do."""
+    try:
+        yield
+    except Exception as error:  # unpickling raises anything: EOFError, KeyError, ...
+        earlier = [s for s in paths.complete_checkpoints(hp.normalize_kwargs is not None)
+                   if s < t]  # fmt: skip
+        files = ", ".join(p.name for p in paths.checkpoint(t) if p.exists())
+        then = (f"delete {files} to resume from the checkpoint at {earlier[-1]}"
+                if earlier else "no earlier checkpoint is complete")  # fmt: skip
+        raise CheckpointError(f"{path}: checkpoint {t} cannot be read "
+                              f"({type(error).__name__}: {error}); {then}") from None  # fmt: skip
 
 
 def _check_tensorboard() -> None:
@@ -542,20 +612,32 @@ def _check_tensorboard() -> None:
 
 
 def parse_overrides(items: Sequence[str]) -> dict[str, Any]:
-    """``--override reward.weights.energy=0.05`` (dotted key, YAML value) as a nested mapping."""
+    """``--override reward.weights.energy=0.05`` (dotted key, a YAML value read as the spec
+    files are: YAML 1.2 core scalars, so ``1e-3`` is a number and ``yes`` a string) as a
+    nested mapping. A key given twice, or with a key under it, is an error."""
     import yaml
 
+    from ..config import _yaml_loader
+
     out: dict[str, Any] = {}
+    given: list[tuple[str, ...]] = []
     for item in items:
         key, sep, text = item.partition("=")
-        if not sep or not key:
-            raise ValueError(f"--override {item!r}: expected key=value (key dotted)")
-        value = yaml.safe_load(text)
+        parts = tuple(key.split("."))
+        if not sep or not all(part.strip() for part in parts):
+            raise ValueError(f"--override {item!r}: expected key=value (key dotted, no empty "
+                             "part)")  # fmt: skip
+        clash = next((g for g in given if g[: len(parts)] == parts[: len(g)]), None)
+        if clash is not None:
+            raise ValueError(f"--override {item!r}: {'.'.join(clash)} is set already")
+        given.append(parts)
+        try:
+            value = yaml.load(text, Loader=_yaml_loader())  # a SafeLoader
+        except yaml.YAMLError as error:
+            raise ValueError(f"--override {item!r}: not a YAML value: "
+                             f"{getattr(error, 'problem', None) or error}") from None  # fmt: skip
         node = out
-        parts = key.split(".")
         for part in parts[:-1]:
             node = node.setdefault(part, {})
-            if not isinstance(node, dict):
-                raise ValueError(f"--override {item!r}: {part!r} is set to a value already")
         node[parts[-1]] = value
     return out
