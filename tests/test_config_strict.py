@@ -19,7 +19,7 @@ from regen_suspension.agents.policy import PolicyController
 from regen_suspension.agents.ppo_config import PpoHyperparameters
 from regen_suspension.agents.training import TrainArgs
 from regen_suspension.config import ConfigFileError, FrozenModel, load_model_file, read_yaml
-from regen_suspension.envs.spec import QuarterCarEnvConfig, load_env_config, spec_path
+from regen_suspension.envs.spec import InlineRsa, QuarterCarEnvConfig, load_env_config, spec_path
 from regen_suspension.experiments.benchmark import BenchmarkSpec, ControllerEntry, TraceSpec
 from regen_suspension.experiments.evaluate import EvaluateSpec
 from regen_suspension.experiments.simulate import SimulateSpec
@@ -62,7 +62,7 @@ def instances() -> list[FrozenModel]:
         with contextlib.suppress(ValidationError):  # needs arguments: reached via the presets
             roots.append(model())
     # popped first, so these stand for their models (their defaults leave an int field None)
-    roots += [PolicyController(source="v1-seed0"),
+    roots += [InlineRsa.of(RSA_PRESETS["vehicle_v1"]()), PolicyController(source="v1-seed0"),
               PpoHyperparameters(n_timesteps=1000, frame_stack=4),
               TrainArgs(timesteps=1000)]  # fmt: skip
     seen: dict[type, FrozenModel] = {}

@@ -231,3 +231,30 @@ def test_the_body_velocity_estimate_is_the_sensor_laws_estimator_on_the_accelero
 def test_the_estimate_needs_sensors():
     with pytest.raises(ValueError, match="body_velocity_estimate_hz needs mode: sensors"):
         load_env_config("quarter_car_rsa_v1", {"observation": {"mode": "full_state"}})
+
+
+def test_the_rsa_by_inline_parameters_is_the_preset_and_an_edit_changes_it():
+    """A spec's RSA as parameters (InlineRsa): the preset's own give the same episode bit for
+    bit; a generator with 1.1x the armature resistance harvests less; a bad key is named."""
+    from regen_suspension.envs.spec import InlineRsa
+    from regen_suspension.physics.presets import RSA_PRESETS
+
+    inline = InlineRsa.of(RSA_PRESETS["vehicle_v1"]()).model_dump(mode="json")
+    edited = {**inline, "absorber": {**inline["absorber"], "generator": {
+        **inline["absorber"]["generator"],
+        "armature_resistance_ohm": 1.1 * inline["absorber"]["generator"]["armature_resistance_ohm"],
+    }}}  # fmt: skip
+    runs = []
+    for rsa in ("vehicle_v1", inline, edited):
+        env = _make(ENV_ID_V1, overrides={"rsa_preset": rsa, "episode_duration_s": 2.0})
+        env.reset(seed=2)
+        rewards = [env.step(np.array([0.3], np.float32))[1] for _ in range(150)]
+        runs.append((np.array(rewards), env.unwrapped.episode_metrics()))
+    assert np.array_equal(runs[0][0], runs[1][0])
+    assert runs[0][1] == runs[1][1]
+    assert runs[2][1]["harvested_energy_j"] < runs[0][1]["harvested_energy_j"]
+    config = load_env_config("quarter_car_rsa_v1", {"rsa_preset": inline})
+    assert config.rsa_is("vehicle_v1") and not config.rsa_is("vehicle")
+    bad = {**inline, "absorber": {**inline["absorber"], "gearbox": 1}}
+    with pytest.raises(ValueError, match="gearbox"):
+        load_env_config("quarter_car_rsa_v1", {"rsa_preset": bad})

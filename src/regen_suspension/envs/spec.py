@@ -18,8 +18,10 @@ from pydantic import Field, field_validator, model_validator
 
 from ..config import FrozenModel, load_model_file, shipped_folder
 from ..physics import limits
-from ..physics.presets import RsaPresetName, VehicleName
-from ..physics.quarter_car import QuarterCar
+from ..physics.absorber import RegenerativeAbsorber
+from ..physics.battery import Battery
+from ..physics.presets import RSA_PRESETS, RsaPreset, RsaPresetName, VehicleName
+from ..physics.quarter_car import Installation, QuarterCar
 from ..physics.road import RoadClass
 from ..physics.simulator import SimulationConfig
 
@@ -264,13 +266,38 @@ class TerminationConfig(FrozenModel):
     on_end_stop_hit: bool = False
 
 
+class InlineRsa(FrozenModel):
+    """An RSA given by its parameters instead of a preset's name: what a preset holds (the
+    absorber, how it is installed, the battery its converter charges) and the load the
+    action's reference is (``RsaPreset``). ``InlineRsa.of(RSA_PRESETS[name]())`` is a
+    preset's, to edit."""
+
+    absorber: RegenerativeAbsorber
+    installation: Installation = Field(default_factory=Installation)
+    battery: Battery = Field(default_factory=Battery)
+    nominal_load_resistance_ohm: float = Field(gt=0, description="R_L at the nominal (ohm)")
+
+    @classmethod
+    def of(cls, preset: RsaPreset) -> InlineRsa:
+        return cls(absorber=preset.absorber, installation=preset.installation,
+                   battery=preset.battery,
+                   nominal_load_resistance_ohm=preset.nominal_load_resistance_ohm)  # fmt: skip
+
+    def preset(self) -> RsaPreset:
+        return RsaPreset(absorber=self.absorber, installation=self.installation,
+                         nominal_load_resistance_ohm=self.nominal_load_resistance_ohm,
+                         description="given inline", battery=self.battery)  # fmt: skip
+
+
 class QuarterCarEnvConfig(FrozenModel):
     """Everything the environment depends on (SI units)."""
 
     vehicle: VehicleName | QuarterCar = Field(
         "passenger", description="a corner by preset name, or its parameters (QuarterCar)"
     )
-    rsa_preset: RsaPresetName = "vehicle"
+    rsa_preset: RsaPresetName | InlineRsa = Field(
+        "vehicle", description="an RSA preset's name, or its parameters (InlineRsa)"
+    )
     road_classes: tuple[RoadClass, ...] = Field(
         ("C",), min_length=1, description="drawn per episode"
     )
@@ -341,6 +368,20 @@ class QuarterCarEnvConfig(FrozenModel):
     def observation_layout(self) -> tuple[str, ...]:
         """The observation's entries in order: the channels, then ``preference`` if used."""
         return self.observation.channels + (("preference",) if self.reward.preference else ())
+
+    @property
+    def rsa(self) -> RsaPreset:
+        """The RSA (the preset's, or as given)."""
+        if isinstance(self.rsa_preset, InlineRsa):
+            return self.rsa_preset.preset()
+        return RSA_PRESETS[self.rsa_preset]()
+
+    def rsa_is(self, name: str) -> bool:
+        """Whether this spec's RSA is the preset ``name`` (by name, or parameter for
+        parameter)."""
+        if isinstance(self.rsa_preset, InlineRsa):
+            return self.rsa_preset == InlineRsa.of(RSA_PRESETS[name]())
+        return self.rsa_preset == name
 
     @property
     def corner(self) -> QuarterCar:

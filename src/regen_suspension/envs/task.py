@@ -16,7 +16,6 @@ from ..metrics.ride import ride_metrics_from_sums
 from ..physics.layout import FAILURE_NONE, SENSOR_NAMES
 from ..physics.limits import check_speed
 from ..physics.load_map import LoadMap
-from ..physics.presets import RSA_PRESETS
 from ..physics.quarter_car import QuarterCar
 from ..physics.road import IsoRoad
 from ..physics.simulator import QuarterCarSimulator, RunSums
@@ -35,7 +34,7 @@ class QuarterCarTask:
             raise ValueError(f"n_envs must be >= 1; got {n_envs}")
         self.config = config
         self.n_envs = n_envs
-        preset = RSA_PRESETS[config.rsa_preset]()
+        preset = config.rsa
         self.vehicle = config.corner
         #: each env's corner this episode (the spec's, or drawn: ``randomize``)
         self.vehicles = [self.vehicle] * n_envs

@@ -144,9 +144,10 @@ def policy_controller(source: str, rsa_preset: str | None = None) -> PolicyContr
     is redone when the policy changes); refused on another RSA than its env's."""
     folder = resolve_policy(source)
     controller = PolicyController(source=source, digest=policy_digest(folder))
-    env_rsa = controller.policy.config.rsa_preset
-    if rsa_preset is not None and env_rsa != rsa_preset:
-        raise ValueError(f"ppo:{source} was trained with the RSA {env_rsa!r}; this cell runs "
+    config = controller.policy.config
+    if rsa_preset is not None and not config.rsa_is(rsa_preset):
+        trained = config.rsa_preset if isinstance(config.rsa_preset, str) else "given inline"
+        raise ValueError(f"ppo:{source} was trained with the RSA {trained!r}; this cell runs "
                          f"{rsa_preset!r} (its action map would be another's)")  # fmt: skip
     return controller
 
