@@ -241,3 +241,22 @@ def test_the_shipped_hyperparameters_load_for_both_ids():
 
     with pytest.raises(ConfigFileError, match="no entry for env"):
         load_hyperparameters("regen_suspension/mo-QuarterCarRSA-v1")
+
+
+def test_a_policy_drives_its_gymnasium_env_and_refuses_another(uninterrupted):
+    policy = TrainedPolicy(uninterrupted)
+    env = gym.make(ENV_ID_V1, config=policy.config)
+    agent = policy.agent(env)
+    obs, _ = env.reset(seed=0)
+    action = agent.reset(obs)
+    for _ in range(50):
+        assert action.shape == (1,) and -1 <= action[0] <= 1
+        obs, *_ = env.step(action)
+        action = agent.act(obs)
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        v0 = gym.make(ENV_ID)
+    with pytest.raises(PolicyError, match="trained on"):
+        policy.agent(v0)

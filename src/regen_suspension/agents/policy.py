@@ -169,6 +169,11 @@ class TrainedPolicy:
                 f"env gives {list(layout)}"
             )
 
+    def agent(self, env) -> EnvAgent:
+        """This policy on a Gymnasium env (:class:`EnvAgent`); another id or observation
+        layout is refused."""
+        return EnvAgent(self, env)
+
     def act(self, stacked_obs: np.ndarray) -> np.ndarray:
         """Deterministic actions for raw stacked observations (float32, [n, k * channels])."""
         obs = stacked_obs
@@ -176,6 +181,28 @@ class TrainedPolicy:
             obs = self.normalization.normalize_obs(obs)
         action, _ = self.model.predict(obs, deterministic=True)
         return np.clip(np.asarray(action, dtype=np.float64).reshape(-1), -1.0, 1.0)
+
+
+class EnvAgent:
+    """A policy driving a Gymnasium env of its id and layout (checked), the frames stacked as
+    in training: ``action = agent.reset(obs)`` with an episode's first observation, then
+    ``action = agent.act(obs)`` with each step's (actions float32, shape (1,))."""
+
+    def __init__(self, policy: TrainedPolicy, env) -> None:
+        spec = getattr(env, "spec", None)
+        policy.check_env(spec.id if spec is not None else None, env.unwrapped.config)
+        self.policy = policy
+        width = len(policy.channels)
+        self._width, self._stacked = width, np.zeros((1, width * policy.frame_stack), np.float32)
+
+    def reset(self, obs: np.ndarray) -> np.ndarray:
+        self._stacked[:] = 0.0
+        return self.act(obs)
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        self._stacked[:, : -self._width] = self._stacked[:, self._width :].copy()
+        self._stacked[:, -self._width :] = obs
+        return self.policy.act(self._stacked).astype(np.float32)
 
 
 class PolicyState(ControllerState):
