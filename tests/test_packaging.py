@@ -52,13 +52,18 @@ def pip(*args: str, cwd: Path) -> None:
 
 
 PROBE = """
-import json, regen_suspension
+import json, numpy as np, regen_suspension
+from regen_suspension.agents.policy import TrainedPolicy
 from regen_suspension.envs.spec import QuarterCarEnvConfig, available_specs, load_env_config
 from regen_suspension.envs.spec import spec_folder
+policy = TrainedPolicy("v1-seed0")  # a shipped policy, by name
+width = len(policy.channels) * policy.frame_stack
 print(json.dumps({
     "package": regen_suspension.__file__, "folder": str(spec_folder()),
     "specs": available_specs(),
     "default": load_env_config("quarter_car_rsa_v0") == QuarterCarEnvConfig(),
+    "policy_folder": str(policy.folder), "policy_env": policy.env_id,
+    "policy_action": float(policy.act(np.zeros((1, width), np.float32))[0]),
 }))
 """
 
@@ -94,3 +99,6 @@ def test_an_installed_wheel_loads_the_default_spec_by_name(tmp_path):
     assert Path(probe["folder"]) == site / "regen_suspension" / "_data" / "envs"
     assert probe["specs"] == [name.removesuffix(".yaml") for name in shipped]
     assert probe["default"]
+    assert Path(probe["policy_folder"]) == site / "regen_suspension/_data/agents/trained/v1-seed0"
+    assert probe["policy_env"] == "regen_suspension/QuarterCarRSA-v1"
+    assert -1.0 <= probe["policy_action"] <= 1.0
