@@ -15,6 +15,7 @@ from pydantic import ValidationError
 
 import regen_suspension
 from regen_suspension.agents.controllers import FixedDamping, FixedLoad, SensorLaw, Skyhook
+from regen_suspension.agents.export import ExportedController
 from regen_suspension.agents.policy import PolicyController
 from regen_suspension.agents.ppo_config import PpoHyperparameters
 from regen_suspension.agents.training import TrainArgs
@@ -63,6 +64,7 @@ def instances() -> list[FrozenModel]:
             roots.append(model())
     # popped first, so these stand for their models (their defaults leave an int field None)
     roots += [InlineRsa.of(RSA_PRESETS["vehicle_v1"]()), PolicyController(source="v1-seed0"),
+              ExportedController(source="v1-seed0", file="policy.onnx"),
               PpoHyperparameters(n_timesteps=1000, frame_stack=4),
               TrainArgs(timesteps=1000)]  # fmt: skip
     seen: dict[type, FrozenModel] = {}

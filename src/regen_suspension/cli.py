@@ -375,6 +375,45 @@ def train(config_file, env_id, seed, timesteps, run_dir, resume, overrides, eval
     )
 
 
+@main.command()
+@click.argument("policy")
+@click.option("--onnx", "onnx_file", type=click.Path(dir_okay=False, path_type=Path),
+              default=None, help="One self-contained ONNX file (needs onnx).")  # fmt: skip
+@click.option(
+    "--npz",
+    "npz_file",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="The weights for the numpy-only runner (NumpyPolicy).",
+)
+def export(policy: str, onnx_file: Path | None, npz_file: Path | None) -> None:
+    """Export a trained policy (a shipped name, a policy folder or a train run) for embedded
+    controllers: the raw stacked sensor observation in, the load resistance (ohm) out, the
+    normalization and the action and load maps inside."""
+    from .agents.policy import PolicyError, TrainedPolicy
+    from .provenance import OutputLocationError, check_output_file
+
+    if onnx_file is None and npz_file is None:
+        raise click.UsageError("give --onnx OUT.onnx and/or --npz OUT.npz")
+    try:
+        for path in (onnx_file, npz_file):
+            if path is not None:
+                check_output_file(path)
+        loaded = TrainedPolicy(policy)
+        from .agents import export as ex
+
+        if onnx_file is not None:
+            try:
+                click.echo(ex.write_onnx(loaded, onnx_file))
+            except ImportError:
+                raise click.UsageError("--onnx needs the onnx package: pip install "
+                                       "'regen-suspension[export]'") from None  # fmt: skip
+        if npz_file is not None:
+            click.echo(ex.write_npz(loaded, npz_file))
+    except (PolicyError, OutputLocationError) as error:
+        raise click.UsageError(str(error)) from None
+
+
 @main.command("ppo-report")
 @click.argument("folders", nargs=-1, required=True,
                 type=click.Path(file_okay=False, exists=True, path_type=Path))  # fmt: skip

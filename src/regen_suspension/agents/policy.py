@@ -374,9 +374,14 @@ class PolicyController(Controller):
         else:
             state.stacked[:, :-width] = state.stacked[:, width:].copy()
         state.stacked[:, -width:] = frame
-        action = self.policy.act(state.stacked)
+        action, load = self._act(state.stacked)
         state.previous_action = action
-        return self._action_map.load_resistance(action)
+        return load
+
+    def _act(self, stacked: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The actions and loads (ohm) of stacked raw observations."""
+        action = self.policy.act(stacked)
+        return action, self._action_map.load_resistance(action)
 
 
 def export_policy(run_dir: Path, out: Path, which: str = "best") -> Path:
