@@ -24,6 +24,7 @@ from regen_suspension.envs.spec import InlineRsa, QuarterCarEnvConfig, load_env_
 from regen_suspension.experiments.benchmark import BenchmarkSpec, ControllerEntry, TraceSpec
 from regen_suspension.experiments.evaluate import EvaluateSpec
 from regen_suspension.experiments.simulate import SimulateSpec
+from regen_suspension.experiments.sweep import SearchSpec, SweepSpec
 from regen_suspension.physics.machine import SIEMENS_1FT7044
 from regen_suspension.physics.presets import RSA_PRESETS, VEHICLES, passive_absorber
 from regen_suspension.physics.road import MeasuredRoad
@@ -65,6 +66,9 @@ def instances() -> list[FrozenModel]:
     # popped first, so these stand for their models (their defaults leave an int field None)
     roots += [InlineRsa.of(RSA_PRESETS["vehicle_v1"]()), PolicyController(source="v1-seed0"),
               ExportedController(source="v1-seed0", file="policy.onnx"),
+              SweepSpec(name="s", question="q", seeds=(0,),
+                        grid={"override.reward.weights.energy": [0.01]}),
+              SearchSpec(num_samples=2, space={"override.episode_duration_s": [5.0, 10.0]}),
               PpoHyperparameters(n_timesteps=1000, frame_stack=4),
               TrainArgs(timesteps=1000)]  # fmt: skip
     seen: dict[type, FrozenModel] = {}

@@ -24,8 +24,8 @@ def test_readme_environment_example_runs():
 def test_readme_starts_with_the_two_set_up_commands():
     block = re.search(r"```bash\n(.*?)```", README.read_text(), re.S).group(1).splitlines()
     assert len(block) == 2
-    assert block[0].startswith('pip install -c constraints.txt -e ".[dev,train,export]"')
+    assert block[0].startswith('pip install -c constraints.txt -e ".[dev,train,export,sweep]"')
     assert "regen-suspension benchmark experiments/ppo_vs_baselines/experiment.yaml" in block[0]
     assert block[1].startswith("python -m pytest -q")
     ci = (README.parent / ".ci" / "run").read_text()
-    assert "python -m pytest -q" in ci and '-e ".[dev,train,export]"' in ci
+    assert "python -m pytest -q" in ci and '-e ".[dev,train,export,sweep]"' in ci

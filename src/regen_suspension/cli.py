@@ -414,6 +414,56 @@ def export(policy: str, onnx_file: Path | None, npz_file: Path | None) -> None:
         raise click.UsageError(str(error)) from None
 
 
+@main.command()
+@click.argument("spec_file", type=click.Path(dir_okay=False, exists=True, path_type=Path))
+@click.option(
+    "--out",
+    "out_dir",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=None,
+    help="Folder of the trials and tables (default: the spec's).",
+)
+@click.option("--address", default=None, help="An existing Ray cluster (default: Ray on "
+              "this machine).")  # fmt: skip
+@click.option(
+    "--max-concurrent",
+    type=click.IntRange(min=1),
+    default=None,
+    help="Trials at once (default: the spec's max_concurrent).",
+)
+@click.option(
+    "--resume",
+    is_flag=True,
+    help="Continue an interrupted sweep: finished trials "
+    "are read back, interrupted ones resume from their checkpoints.",
+)
+def sweep(spec_file: Path, out_dir: Path | None, address: str | None,
+          max_concurrent: int | None, resume: bool) -> None:  # fmt: skip
+    """Train over a grid or an Optuna search of seeds, hyperparameters, reward weights and env
+    fields on Ray Tune (the [sweep] extra); tidy tables of the trials and a summary across
+    seeds with 95 % intervals."""
+    from .config import ConfigFileError
+    from .experiments.sweep import load_sweep, run_sweep, write_outputs
+
+    try:
+        spec = load_sweep(spec_file)
+    except ConfigFileError as error:
+        raise click.UsageError(str(error)) from None
+    out_dir = spec_file.parent if out_dir is None else out_dir
+    if (out_dir / "trials").is_dir() and not resume:
+        raise click.UsageError(f"{out_dir}/trials exists: --resume to continue that sweep, or "
+                               "give another --out")  # fmt: skip
+    try:
+        import ray  # noqa: F401
+    except ImportError:
+        raise click.UsageError(
+            "sweep needs Ray Tune: pip install 'regen-suspension[sweep]'"
+        ) from None
+    rows = run_sweep(spec, out_dir, address=address, max_concurrent=max_concurrent)
+    write_outputs(rows, spec, out_dir)
+    click.echo(f"{len(rows)} trials; tables in {out_dir}/ (trials.csv, summary.csv, sweep.png)")
+
+
 @main.command("ppo-report")
 @click.argument("folders", nargs=-1, required=True,
                 type=click.Path(file_okay=False, exists=True, path_type=Path))  # fmt: skip
