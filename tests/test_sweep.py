@@ -100,3 +100,38 @@ def test_an_optuna_search_through_tune(swept, tmp_path):
     trials = pd.read_csv(tmp_path / "trials.csv")
     weights = trials["override.reward.weights.energy"]
     assert len(trials) == 2 and weights.between(0.01, 0.03).all() and weights.nunique() == 2
+
+
+BENCH = """\
+name: tiny_bench
+question: does the Ray engine give the local run's tables?
+road_classes: [B, C]
+speeds_m_s: [20]
+seeds: 0-1
+duration_s: 2
+warmup_s: 0.5
+fixed_loads_n_s_per_m: [100, 200, 400]
+controllers:
+  - controller: skyhook
+    sensors: true
+  - controller: ppo:v1-seed0
+"""
+
+
+def test_the_ray_benchmark_equals_the_local_one(swept, tmp_path):
+    (tmp_path / "experiment.yaml").write_text(BENCH)
+    tables = {}
+    for engine in ("local", "ray"):
+        out = tmp_path / engine
+        result = CliRunner().invoke(main, ["benchmark", str(tmp_path / "experiment.yaml"),
+                                           "--out", str(out), "--no-progress",
+                                           "--engine", engine])  # fmt: skip
+        assert result.exit_code == 0, result.output
+        tables[engine] = (pd.read_parquet(out / "runs.parquet"),
+                          pd.read_csv(out / "summary.csv"))  # fmt: skip
+    assert len(tables["ray"][0]) == 5 * 2 * 2  # 3 fixed loads + 2 entries, 2 cells, 2 roads
+    pd.testing.assert_frame_equal(tables["local"][0], tables["ray"][0])
+    pd.testing.assert_frame_equal(tables["local"][1], tables["ray"][1])
+    refused = CliRunner().invoke(main, ["benchmark", str(tmp_path / "experiment.yaml"),
+                                        "--address", "auto"])  # fmt: skip
+    assert refused.exit_code != 0 and "--engine ray" in refused.output

@@ -486,7 +486,16 @@ def ppo_report(folders: tuple[Path, ...]) -> None:
 @click.option("--workers", type=click.IntRange(min=1, max=64), default=None,
               help="Processes (default: the spec's workers).")  # fmt: skip
 @click.option("--no-progress", is_flag=True, help="No progress bar.")
-def benchmark(spec_file: Path, out_dir: Path | None, workers: int | None, no_progress: bool):
+@click.option(
+    "--engine",
+    type=click.Choice(["local", "ray"]),
+    default="local",
+    show_default=True,
+    help="ray: the units as Ray tasks (the [sweep] extra).",
+)
+@click.option("--address", default=None, help="With --engine ray: an existing cluster.")
+def benchmark(spec_file: Path, out_dir: Path | None, workers: int | None, no_progress: bool,
+              engine: str, address: str | None):  # fmt: skip
     """Run a study: every controller of SPEC_FILE (experiments/<study>/experiment.yaml) on
     every road class, speed and road seed; tidy tables, a summary with 95 % intervals and
     paired differences to each cell's best fixed load, Markdown and figures. An interrupted
@@ -498,6 +507,14 @@ def benchmark(spec_file: Path, out_dir: Path | None, workers: int | None, no_pro
     from .experiments.benchmark_report import NO_BEST, write_results
     from .provenance import OutputLocationError, check_output_folder
 
+    if address is not None and engine != "ray":
+        raise click.UsageError("--address needs --engine ray")
+    if engine == "ray":
+        try:
+            import ray  # noqa: F401
+        except ImportError:
+            raise click.UsageError("--engine ray needs Ray: pip install "
+                                   "'regen-suspension[sweep]'") from None  # fmt: skip
     try:
         spec = load_spec(spec_file)
         out_dir = spec_file.parent if out_dir is None else out_dir
@@ -512,7 +529,8 @@ def benchmark(spec_file: Path, out_dir: Path | None, workers: int | None, no_pro
         bar.update()
 
     with bar:
-        runs = run_benchmark(spec, out_dir, workers=workers, on_unit=advance)
+        runs = run_benchmark(spec, out_dir, workers=workers, on_unit=advance, engine=engine,
+                             address=address)  # fmt: skip
     result = write_results(runs, spec, out_dir)
     for b in result["best_fixed_load"]:
         if b["label"] is None:

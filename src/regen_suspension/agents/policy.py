@@ -310,6 +310,16 @@ class PolicyController(Controller):
     digest: str | None = Field(None, description="sha256 of its files (policy_digest)")
     _policy: TrainedPolicy | None = PrivateAttr(None)
 
+    def __getstate__(self) -> dict:
+        """Pickled (to a worker process) without what it loaded: the worker loads it again
+        from ``source`` (a loaded VecNormalize, an ONNX session do not pickle)."""
+        state = super().__getstate__()
+        private = state.get("__pydantic_private__") or {}
+        state["__pydantic_private__"] = dict.fromkeys(private)
+        state["__dict__"] = {k: v for k, v in state["__dict__"].items()
+                             if k not in ("_action_map", "_estimator")}  # fmt: skip
+        return state
+
     @property
     def policy(self) -> TrainedPolicy:
         if self._policy is None:

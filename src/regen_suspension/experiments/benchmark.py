@@ -389,10 +389,14 @@ def run_benchmark(
     out_dir: Path,
     workers: int | None = None,
     on_unit: Callable[[Unit, bool], None] | None = None,
+    engine: str = "local",
+    address: str | None = None,
 ):
     """Run every unit not yet saved in ``out_dir/.units`` (``workers`` processes, default the
-    spec's) and return all rows in table order. ``on_unit(unit, computed)`` is called as
-    each unit is available (saved before, or computed and saved now)."""
+    spec's; or, with ``engine="ray"``, as Ray tasks on this machine or the cluster at
+    ``address``) and return all rows in table order. ``on_unit(unit, computed)`` is called as
+    each unit is available (saved before, or computed and saved now). A unit (an entry on
+    every cell) is the unit of distribution: it is one batched rollout, the fastest layout."""
     import pandas as pd
 
     out_dir = Path(out_dir)
@@ -415,7 +419,11 @@ def run_benchmark(
             on_unit(unit, True)
 
     workers = spec.workers if workers is None else workers
-    if workers <= 1 or len(todo) <= 1:
+    if engine == "ray":
+        _run_ray(spec, todo, finished, address)
+    elif engine != "local":
+        raise ValueError(f"engine {engine!r}: local or ray")
+    elif workers <= 1 or len(todo) <= 1:
         for unit in todo:
             finished(unit, run_unit(spec, unit))
     else:
@@ -449,6 +457,27 @@ def _run_pool(spec: BenchmarkSpec, todo: list[Unit], workers: int, finished) -> 
             finished(futures[future], future.result())
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _run_ray(spec: BenchmarkSpec, todo: list[Unit], finished, address: str | None) -> None:
+    """Units as Ray tasks (one CPU each, numba on one thread), saved as each completes."""
+    import ray
+
+    if not ray.is_initialized():
+        init = {"address": address} if address else {"num_cpus": os.cpu_count()}
+        ray.init(**init, include_dashboard=False, log_to_driver=False,
+                 runtime_env={"env_vars": {"NUMBA_NUM_THREADS": "1",
+                                           "OMP_NUM_THREADS": "1"}})  # fmt: skip
+    task = ray.remote(num_cpus=1)(run_unit)
+    pending = {task.remote(spec, unit): unit for unit in todo}
+    try:
+        while pending:
+            done, _ = ray.wait(list(pending), num_returns=1)
+            for ref in done:
+                finished(pending.pop(ref), ray.get(ref))
+    finally:
+        for ref in pending:  # an interruption: what has not finished is cancelled
+            ray.cancel(ref)
 
 
 def traces(spec: BenchmarkSpec, best_fixed: dict[tuple[str, float], str]) -> dict[str, dict]:
