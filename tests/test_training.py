@@ -12,6 +12,8 @@ import numpy as np
 import pytest
 import torch
 from click.testing import CliRunner
+from training_helpers import RUN_NAME as NAME
+from training_helpers import TINY_PPO as TINY
 
 import regen_suspension  # noqa: F401  (registers the envs)
 from regen_suspension.agents import training
@@ -29,19 +31,6 @@ from regen_suspension.envs import ENV_ID, ENV_ID_V1
 from regen_suspension.envs.spec import load_env_config
 from regen_suspension.envs.task import QuarterCarTask
 
-NAME = "regen_suspension-QuarterCarRSA-v1"
-TINY = """\
-regen_suspension/QuarterCarRSA-v1:
-  n_envs: 4
-  n_timesteps: 1536
-  normalize: true
-  frame_stack: 2
-  n_steps: 32
-  batch_size: 64
-  n_epochs: 2
-  learning_rate: lin_3e-4
-  policy_kwargs: "dict(net_arch=[16, 16], log_std_init=-1.0)"
-"""
 #: 2 s episodes, evaluations every 2 rollouts and checkpoints every 4
 ARGS = {"eval_freq": 256, "save_freq": 512, "eval_episodes": 2,
         "overrides": {"episode_duration_s": 2.0}}  # fmt: skip

@@ -270,6 +270,14 @@ def _statistics(path: Path, size: int):
     return norm
 
 
+def push_frame(stacked: np.ndarray, frame: np.ndarray) -> None:
+    """``VecFrameStack``'s update in place: the frames shift one back (the oldest drops) and
+    ``frame`` becomes the newest, last."""
+    width = np.shape(frame)[-1]
+    stacked[:, :-width] = stacked[:, width:].copy()
+    stacked[:, -width:] = frame
+
+
 class EnvAgent:
     """A policy driving a Gymnasium env of its id and layout (checked), the frames stacked as
     in training: ``action = agent.reset(obs)`` with an episode's first observation, then
@@ -287,8 +295,7 @@ class EnvAgent:
         return self.act(obs)
 
     def act(self, obs: np.ndarray) -> np.ndarray:
-        self._stacked[:, : -self._width] = self._stacked[:, self._width :].copy()
-        self._stacked[:, -self._width :] = obs
+        push_frame(self._stacked, obs)
         return self.policy.act(self._stacked).astype(np.float32)
 
 
@@ -297,7 +304,6 @@ class PolicyState(ControllerState):
         super().__init__(n_cars)
         self.previous_action = np.zeros(n_cars)
         self.stacked = np.zeros((n_cars, width * frame_stack), dtype=np.float32)
-        self.started = False
 
 
 class PolicyController(Controller):
@@ -377,13 +383,7 @@ class PolicyController(Controller):
         if abs(m.dt_s - dt) > 1e-12:
             raise PolicyError(f"policy {self.policy.folder.name} acts every {dt} s; the loop "
                               f"runs every {m.dt_s} s")  # fmt: skip
-        frame = self.observation(m, state)
-        width = frame.shape[1]
-        if not state.started:  # VecFrameStack's reset: zeros, then the first frame
-            state.started = True
-        else:
-            state.stacked[:, :-width] = state.stacked[:, width:].copy()
-        state.stacked[:, -width:] = frame
+        push_frame(state.stacked, self.observation(m, state))  # from zeros, as VecFrameStack
         action, load = self._act(state.stacked)
         state.previous_action = action
         return load

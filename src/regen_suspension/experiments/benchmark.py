@@ -463,11 +463,9 @@ def _run_ray(spec: BenchmarkSpec, todo: list[Unit], finished, address: str | Non
     """Units as Ray tasks (one CPU each, numba on one thread), saved as each completes."""
     import ray
 
-    if not ray.is_initialized():
-        init = {"address": address} if address else {"num_cpus": os.cpu_count()}
-        ray.init(**init, include_dashboard=False, log_to_driver=False,
-                 runtime_env={"env_vars": {"NUMBA_NUM_THREADS": "1",
-                                           "OMP_NUM_THREADS": "1"}})  # fmt: skip
+    from .sweep import start_ray
+
+    start_ray(address)
     task = ray.remote(num_cpus=1)(run_unit)
     pending = {task.remote(spec, unit): unit for unit in todo}
     try:

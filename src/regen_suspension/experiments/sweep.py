@@ -191,19 +191,28 @@ def last_evaluation(path: Path) -> dict[str, float]:
 
 
 # -- the sweep ----------------------------------------------------------------------------------
+def start_ray(address: str | None = None) -> None:
+    """Ray on this machine (every core), or the cluster at ``address``, unless already up;
+    its workers run numba and torch on one thread each (one task per CPU: threads of several
+    tasks spinning against each other slow them all, docs/performance.md)."""
+    import ray
+
+    if ray.is_initialized():
+        return
+    init = {"address": address} if address else {"num_cpus": os.cpu_count()}
+    threads = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+    ray.init(**init, include_dashboard=False, log_to_driver=False,
+             runtime_env={"env_vars": threads})  # fmt: skip
+
+
 def run_sweep(spec: SweepSpec, out_dir: Path, address: str | None = None,
               max_concurrent: int | None = None) -> list[dict[str, Any]]:  # fmt: skip
     """Every trial through Ray Tune; the trials' rows."""
-    import ray
     from ray import tune
 
     out_dir = Path(out_dir).resolve()
     out_dir.mkdir(parents=True, exist_ok=True)
-    threads = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
-    if not ray.is_initialized():
-        init = {"address": address} if address else {"num_cpus": os.cpu_count()}
-        ray.init(**init, include_dashboard=False, log_to_driver=False,
-                 runtime_env={"env_vars": threads})  # fmt: skip
+    start_ray(address)
     spec_json = spec.model_dump_json()
 
     def trainable(config):
