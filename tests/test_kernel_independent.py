@@ -310,8 +310,9 @@ def test_exponential_update_is_exact_for_a_constant_forcing():
     for decay in np.concatenate([np.geomspace(1e-5, 1e11, 60), [np.inf]]):
         z = -decay * h
         exact = 0.0 if np.isinf(decay) else np.exp(z) * i0 - np.expm1(z) / decay * forcing
-        co = np.zeros(7)
-        etd_coefficients(decay, h, co)
+        coefficients = np.zeros((7, 1))
+        etd_coefficients(decay, h, coefficients, 0)
+        co = coefficients[:, 0]
         update = co[1] * i0 + (co[4] + 4 * co[5] + co[6]) * forcing
         assert update == pytest.approx(exact, rel=1e-12, abs=1e-300), decay
         stage = co[2] * i0 + co[3] * forcing  # the half step, exactly

@@ -21,6 +21,9 @@ from regen_suspension.physics.dynamics import port_batch, rhs_batch
 from regen_suspension.physics.integrator import (
     DAMPING_STEP,
     KINK_SUBSTEPS,
+    N_ROWS,
+    R_AUX,
+    R_Y,
     _branches,
     _substeps,
     energies,
@@ -411,6 +414,15 @@ def test_sensors_are_the_state_at_the_end_of_each_interval():
         assert sensors[names["stroke_m"]] == pytest.approx(stroke, rel=1e-15, abs=1e-18)
 
 
+def _slot(y, aux=None):
+    """A chunk's work array (integrator.R_*) of one car with state y and stage-0 outputs."""
+    w = np.zeros((N_ROWS, 1))
+    w[R_Y : R_Y + L.N_STATE, 0] = y
+    if aux is not None:
+        w[R_AUX : R_AUX + L.N_AUX_ALL, 0] = aux
+    return w
+
+
 @pytest.mark.parametrize("event", ["landing", "bump stop", "hydraulic reversal"])
 def test_the_step_start_foresees_a_kink_and_sub_steps_it(event):
     """Mutation: the kink prediction disabled (`_substeps` returns the rate count). The redo of
@@ -433,7 +445,9 @@ def test_the_step_start_foresees_a_kink_and_sub_steps_it(event):
         else:  # the hydraulic damper's stroke about to reverse
             kinked = True
             aux[L.X_SD], aux[L.X_AS] = 0.05, -100.0 if near else -1.0
-        outcomes.append(_substeps(veh, kinked, y, aux, z_road, zd_road, h, 0.0))
+        outcomes.append(
+            _substeps(veh[None], 0, kinked, _slot(y, aux), 0, R_AUX, z_road, zd_road, h, 0.0)
+        )
     assert outcomes[0] >= KINK_SUBSTEPS and outcomes[1] < KINK_SUBSTEPS, outcomes
 
 
@@ -445,24 +459,28 @@ def test_every_branch_of_a_force_law_shows_in_the_redo_signature():
     car = QuarterCar(tire_damping_n_s_per_m=150.0)
     veh = car_kernel_parameters(car, PRESET.installation)
     y = np.zeros(L.N_STATE)  # static equilibrium: the tyre presses, no stop, at rest
-    base = _branches(veh, False, y, 0.0, 0.0)
+    base = _branches(veh[None], 0, False, _slot(y), 0, 0.0, 0.0)
     variants = {}
     airborne = y.copy()
     airborne[L.ZU] = veh[V_DELTA0] + 1e-3
-    variants["tyre airborne"] = _branches(veh, False, airborne, 0.0, 0.0)
+    variants["tyre airborne"] = _branches(veh[None], 0, False, _slot(airborne), 0, 0.0, 0.0)
     clipped = y.copy()  # compressed 1 mm, but leaving the road fast enough to pull F to 0
     clipped[L.ZU] = veh[V_DELTA0] - 1e-3
     clipped[L.VU] = 2.0 * veh[V_KT] * 1e-3 / veh[V_CT]
-    variants["tyre force clipped"] = _branches(veh, False, clipped, 0.0, 0.0)
+    variants["tyre force clipped"] = _branches(veh[None], 0, False, _slot(clipped), 0, 0.0, 0.0)
     bump = y.copy()
     bump[L.ZS] = -veh[V_BUMP] - 1e-4
-    variants["bump stop"] = _branches(veh, False, bump, 0.0, 0.0)
+    variants["bump stop"] = _branches(veh[None], 0, False, _slot(bump), 0, 0.0, 0.0)
     rebound = y.copy()
     rebound[L.ZS] = veh[V_REBOUND] + 1e-4
-    variants["rebound stop"] = _branches(veh, False, rebound, 0.0, 0.0)
+    variants["rebound stop"] = _branches(veh[None], 0, False, _slot(rebound), 0, 0.0, 0.0)
     extending = y.copy()
     extending[L.VS] = 0.01
-    variants["kinked stroke extending"] = _branches(veh, True, extending, 0.0, 0.0)
-    assert _branches(veh, False, extending, 0.0, 0.0) == base  # no kink: direction irrelevant
+    variants["kinked stroke extending"] = _branches(
+        veh[None], 0, True, _slot(extending), 0, 0.0, 0.0
+    )
+    assert (
+        _branches(veh[None], 0, False, _slot(extending), 0, 0.0, 0.0) == base
+    )  # no kink: direction irrelevant
     for name, signature in variants.items():
         assert signature != base, name

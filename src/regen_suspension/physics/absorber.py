@@ -49,36 +49,45 @@ from .prototype import (
 
 
 @formula
-def absorber_force_terms(g, g_slope, lever, inertia_gain, v, ratio, torque, mesh_loss, fc, cv, vs):
+def smoothed_sign(v, vs):
+    """The sign of a velocity v smoothed over vs (m/s): ``tanh(v / vs)``, which keeps the
+    Coulomb forces Lipschitz for a fixed-step integrator."""
+    return np.tanh(v / vs)
+
+
+@formula
+def absorber_force_terms(g, g_slope, lever, inertia_gain, v, ratio, torque, mesh_loss, fc, cv,
+                         smooth):  # fmt: skip
     """Force terms on the upper plate (N) and the friction loss (W); a pure formula on floats
     or arrays, shared with the simulator kernel.
 
     ``lever`` is g for the physical model (the paper model substitutes its static ratio),
     ``inertia_gain`` J_tot (kg m^2), ``torque`` the generator torque (N m, signed with ω),
-    ``mesh_loss = 1/η - 1``. Returns (inertance kg, velocity-squared force, generator force,
+    ``mesh_loss = 1/η - 1``, ``smooth`` the smoothed sign of the stroke rate
+    (:func:`smoothed_sign`). Returns (inertance kg, velocity-squared force, generator force,
     friction force, friction loss); the inertial force is ``-inertance x''``.
     """
     inertance = lever * inertia_gain * g
     velocity_squared = -lever * inertia_gain * g_slope * v * v
     generator_force = -lever * ratio * torque
     mesh_torque = mesh_loss * ratio * torque
-    linkage = -(fc * np.tanh(v / vs) + cv * v)
+    linkage = -(fc * smooth + cv * v)
     friction_force = -lever * mesh_torque + linkage
     friction_loss = mesh_torque * g * v - linkage * v
     return inertance, velocity_squared, generator_force, friction_force, friction_loss
 
 
 @formula
-def transmitted_mesh_terms(g, g_slope, v, j_down, ratio, torque, mesh_loss, vs):
+def transmitted_mesh_terms(g, g_slope, v, j_down, ratio, torque, mesh_loss, smooth):
     """The mesh friction of the ``"transmitted_torque"`` loss model as a function of the
     stroke acceleration x'': the friction torque at the first carrier is ``μ s σ T_t`` with
     ``T_t = tt_accel x'' + tt_rest`` the torque the teeth carry (generator torque plus the
     inertial torque of the inertia ``j_down`` beyond the first carrier), ``σ = sign(T_t)``,
-    ``μ = mesh_loss`` and ``s = sign(g) tanh(x'/v_s)`` the smoothed sign of the rotation.
+    ``μ = mesh_loss`` and ``s = sign(g) smooth`` the smoothed sign of the rotation.
     On branch σ the plate sees the extra inertance ``σ d_inertance`` (kg) and force
     ``σ d_force`` (N), and the friction dissipates ``σ power_per_torque T_t`` (W, >= 0).
     Returns (d_inertance, d_force, tt_accel N m s²/m, tt_rest N m, power_per_torque rad/s)."""
-    s = np.sign(g) * np.tanh(v / vs)
+    s = np.sign(g) * smooth
     tt_accel = j_down * g
     tt_rest = j_down * g_slope * v * v + ratio * torque
     d_inertance = mesh_loss * s * g * tt_accel
@@ -87,10 +96,11 @@ def transmitted_mesh_terms(g, g_slope, v, j_down, ratio, torque, mesh_loss, vs):
 
 
 @formula
-def gear_drag_terms(g, v, coulomb, viscous, vs):
+def gear_drag_terms(g, v, coulomb, viscous, smooth):
     """The gears' no-load drag at the first carrier, ``T_D = T_C s + C_v ω_c`` (``ω_c =
-    g x'``, ``s`` the smoothed sign of the rotation): (force on the plate N, loss W >= 0)."""
-    torque = coulomb * np.sign(g) * np.tanh(v / vs) + viscous * g * v
+    g x'``, ``s = sign(g) smooth`` the smoothed sign of the rotation): (force on the plate N,
+    loss W >= 0)."""
+    torque = coulomb * np.sign(g) * smooth + viscous * g * v
     return -g * torque, torque * g * v
 
 
@@ -103,10 +113,13 @@ N_RSA_PARAMETERS = 29
 
 
 @formula
-def rsa_port(ap, load, x, xd, current):
+def rsa_port(ap, load, x, xd, current, smooth):
     """The RSA at stroke x (m, inside the mechanism), stroke rate xd (m/s), load (ohm) and
-    armature current state (A, used only with inductance), from the kernel parameters ``ap``
-    of :meth:`RegenerativeAbsorber.kernel_parameters`. Scalars; compiled into the kernel.
+    armature current state (A, used only with inductance) and the smoothed sign of the
+    stroke rate ``smooth`` (:func:`smoothed_sign` with ``ap[A_VS]``), from the kernel
+    parameters ``ap`` of :meth:`RegenerativeAbsorber.kernel_parameters`. Scalars; compiled
+    into the kernel (which evaluates the tanh in a pass of its own: a libm call inside a loop
+    keeps the rest of it from overlapping across cars).
 
     Returns (inertance kg, force without the inertial term N, electrical power out of the
     armature W (``e i - i^2 R_a - V_d |i|``: the load's (converter's) power plus, with
@@ -143,18 +156,18 @@ def rsa_port(ap, load, x, xd, current):
     if ap[A_TRANSMITTED] == 0.0:  # the mesh loss on the generator torque alone
         inertance, v2, gen_force, fric_force, fric_loss = absorber_force_terms(
             g, g_slope, g, ap[A_JTOT], xd, ratio, torque, ap[A_MESH], ap[A_FC], ap[A_CV],
-            ap[A_VS],
+            smooth,
         )  # fmt: skip
         mesh = (0.0, 0.0, 0.0, 0.0, 0.0)
     else:
         inertance, v2, gen_force, fric_force, fric_loss = absorber_force_terms(
-            g, g_slope, g, ap[A_JTOT], xd, ratio, torque, 0.0, ap[A_FC], ap[A_CV], ap[A_VS]
+            g, g_slope, g, ap[A_JTOT], xd, ratio, torque, 0.0, ap[A_FC], ap[A_CV], smooth
         )
-        drag_force, drag_loss = gear_drag_terms(g, xd, ap[A_DRAGC], ap[A_DRAGV], ap[A_VS])
+        drag_force, drag_loss = gear_drag_terms(g, xd, ap[A_DRAGC], ap[A_DRAGV], smooth)
         fric_force += drag_force
         fric_loss += drag_loss
         mesh = transmitted_mesh_terms(
-            g, g_slope, xd, ap[A_JDOWN], ratio, torque, ap[A_MESH], ap[A_VS]
+            g, g_slope, xd, ap[A_JDOWN], ratio, torque, ap[A_MESH], smooth
         )
         # the smoothed signs' slopes (their tanh runs in the plate's velocity) and the drag's
         coulomb = ap[A_DRAGC] + ap[A_MESH] * abs(mesh[3])
@@ -443,12 +456,14 @@ class RegenerativeAbsorber(FrozenModel):
                 0.0 if transmitted else self.mesh_loss_factor,
                 friction.coulomb_force_n,
                 friction.viscous_coefficient_n_s_per_m,
-                friction.smoothing_velocity_m_s,
+                smoothed_sign(v, friction.smoothing_velocity_m_s),
             )
         )
         if transmitted:  # the mesh friction on the torque the teeth carry, and the drag
             vs = friction.smoothing_velocity_m_s
-            drag_force, drag_loss = gear_drag_terms(g, v, *self.gear.drag_at_input, vs)
+            drag_force, drag_loss = gear_drag_terms(
+                g, v, *self.gear.drag_at_input, smoothed_sign(v, vs)
+            )
             carried = self.inertia_beyond_first_carrier_kg_m2 * alpha + ratio * gen.torque_nm
             mesh_torque = self.mesh_loss_factor * np.sign(g) * np.tanh(v / vs) * np.abs(carried)
             friction_force = friction_force + drag_force - g * mesh_torque

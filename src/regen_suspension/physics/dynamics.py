@@ -22,11 +22,13 @@ from .absorber import (
     A_REST,
     A_STANDBY,
     A_TOGGLE,
+    A_VS,
     A_VSWITCH,
     A_XMAX,
     A_XMIN,
     RSA_KIND,
     rsa_port,
+    smoothed_sign,
 )
 from .converter import converter_power_split
 from .damper import HYDRAULIC_KIND, LINEAR_KIND, digressive_damper_force, linear_damper_force
@@ -96,7 +98,7 @@ _JIT = {"cache": True, "error_model": "numpy"}
 
 
 @numba.njit(inline="always", **_JIT)
-def port(kind, ap, command, x, xd, current):
+def port(kind, ap, command, x, xd, current, smooth):
     """The absorber at stroke x (m), stroke rate xd (m/s): (inertance kg, force without the
     inertial term N, damper loss W, electrical power out of the armature W, copper W,
     threshold W, friction W, current A, current forcing A/s, current decay 1/s, rotor speed
@@ -111,7 +113,7 @@ def port(kind, ap, command, x, xd, current):
         slope = max(max(ap[0], ap[1]), max(ap[3], ap[4]))
         return 0.0, force, -force * xd, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, slope, none
     (inertance, force, electrical, copper, threshold, friction, i, forcing, decay, rotor,
-     damping, mesh) = rsa_port(ap, command, x, xd, current)  # fmt: skip
+     damping, mesh) = rsa_port(ap, command, x, xd, current, smooth)  # fmt: skip
     return (inertance, force, 0.0, electrical, copper, threshold, friction, i, forcing, decay,
             rotor, damping, mesh)  # fmt: skip
 
@@ -132,8 +134,9 @@ def port_batch(kind, ap, command, x, xd, current):
     mesh terms last. For checking the compiled path against the numpy models."""
     out = np.empty((x.shape[0], 17))
     for n in range(x.shape[0]):
+        smooth = smoothed_sign(xd[n], ap[A_VS]) if kind == RSA_KIND else 0.0
         (t0, t1, t2, t3, t4, t5, t6, t7, t8, t9, t10, t11,
-         mesh) = port(kind, ap, command[n], x[n], xd[n], current[n])  # fmt: skip
+         mesh) = port(kind, ap, command[n], x[n], xd[n], current[n], smooth)  # fmt: skip
         row = (t0, t1, t2, t3, t4, t5, t6, t7, t8, t9, t10, t11, *mesh)
         for j in range(17):
             out[n, j] = row[j]
@@ -170,41 +173,115 @@ def _generalized(mounted, m_s, m_u, g, f_spring, f_stop, f_tyre, f_mount, f_whee
     return -m_s * g + f_spring + f_wheel + f_stop, q_u
 
 
+#: rows of the right-hand side's temporaries in a chunk's work array (:func:`rhs_slots`): the
+#: stroke, the status code, and the port's outputs in :func:`port`'s order (the mesh's last)
+(T_X, T_STATUS, T_INERTANCE, T_FORCE, T_DAMPER, T_ELECTRICAL, T_COPPER, T_THRESHOLD,
+ T_FRICTION, T_CURRENT, T_FORCING, T_DECAY, T_ROTOR, T_DAMPING, T_D_INERTANCE, T_D_FORCE,
+ T_TT_ACCEL, T_TT_REST, T_PER_TORQUE, T_XD, T_SMOOTH) = range(21)  # fmt: skip
+N_RHS_TEMPORARIES = 21
+
+
+@numba.njit(**_JIT)
+def rhs_slots(w, lo, hi, mask, mask_row, r_y, r_dy, r_aux, r_road, r_tmp, veh, first, kind, ap,
+              command):  # fmt: skip
+    """Time derivative of the cars in slots lo..hi-1 of a chunk (car ``first + slot``; with
+    ``mask_row`` >= 0 only the slots where ``mask[mask_row, slot]`` is set): a work array
+    ``w`` holds each quantity as a row over the chunk's cars (struct of arrays) with the
+    states from row ``r_y`` (layout ``ZS``..), the derivatives written from ``r_dy``, the
+    auxiliary outputs (``X_*``) from ``r_aux``, the road's elevation (m) and rate (m/s) in
+    rows ``r_road`` and ``r_road + 1``, and the temporaries (``T_*``) from ``r_tmp``; the
+    status code (0 ok, 1 the absorber stroke left the mechanism's stroke and was held inside
+    it) in row ``r_tmp + T_STATUS``. Passes over the cars (the absorber's stroke, the
+    smoothed sign's tanh, the absorber port, then the car), each short enough for the
+    processor to overlap several cars' arithmetic, which one long pass per car does not
+    allow (their chains of divisions, roots and the libm call)."""
+    for c in range(lo, hi):
+        if mask_row >= 0 and mask[mask_row, c] == 0:
+            continue
+        i = first + c
+        mr = veh[i, V_MR]
+        if veh[i, V_KM] > 0.0:  # the absorber between the mount's node and the wheel
+            s_abs = w[r_y + ZN, c] - w[r_y + ZU, c]
+            sd_abs = w[r_y + VN, c] - w[r_y + VU, c]
+        else:
+            s_abs = w[r_y + ZS, c] - w[r_y + ZU, c]
+            sd_abs = w[r_y + VS, c] - w[r_y + VU, c]
+        x, status = clamp_stroke(kind, ap, veh[i, V_X0] + mr * s_abs)
+        w[r_tmp + T_X, c] = x
+        w[r_tmp + T_STATUS, c] = status
+        w[r_tmp + T_XD, c] = mr * sd_abs
+    if kind == RSA_KIND:
+        vs = ap[A_VS]
+        for c in range(lo, hi):
+            if mask_row < 0 or mask[mask_row, c] != 0:
+                w[r_tmp + T_SMOOTH, c] = smoothed_sign(w[r_tmp + T_XD, c], vs)
+    else:
+        for c in range(lo, hi):
+            w[r_tmp + T_SMOOTH, c] = 0.0
+    for c in range(lo, hi):
+        if mask_row >= 0 and mask[mask_row, c] == 0:
+            continue
+        (inertance, f_abs, p_damper, p_electrical, p_copper, p_threshold, p_friction, current,
+         forcing, decay, rotor_speed, damping,
+         mesh) = port(kind, ap, command[first + c], w[r_tmp + T_X, c], w[r_tmp + T_XD, c],
+                      w[r_y + CURRENT, c], w[r_tmp + T_SMOOTH, c])  # fmt: skip
+        w[r_tmp + T_INERTANCE, c] = inertance
+        w[r_tmp + T_FORCE, c] = f_abs
+        w[r_tmp + T_DAMPER, c] = p_damper
+        w[r_tmp + T_ELECTRICAL, c] = p_electrical
+        w[r_tmp + T_COPPER, c] = p_copper
+        w[r_tmp + T_THRESHOLD, c] = p_threshold
+        w[r_tmp + T_FRICTION, c] = p_friction
+        w[r_tmp + T_CURRENT, c] = current
+        w[r_tmp + T_FORCING, c] = forcing
+        w[r_tmp + T_DECAY, c] = decay
+        w[r_tmp + T_ROTOR, c] = rotor_speed
+        w[r_tmp + T_DAMPING, c] = damping
+        for m in range(5):
+            w[r_tmp + T_D_INERTANCE + m, c] = mesh[m]
+    for c in range(lo, hi):
+        if mask_row >= 0 and mask[mask_row, c] == 0:
+            continue
+        _car_slot(w, c, r_y, r_dy, r_aux, r_road, r_tmp, veh, first + c, kind, ap)
+
+
 @numba.njit(inline="always", **_JIT)
-def car_rhs(y, veh, kind, ap, command, z_road, zd_road, dy, aux):
-    """Time derivative of one car's state; fills ``aux`` (layout ``X_*``); returns a status
-    code (0 ok, 1 the absorber stroke left the mechanism's stroke and was held inside it)."""
-    s = y[ZS] - y[ZU]
-    sd = y[VS] - y[VU]
-    mr = veh[V_MR]
-    mounted = veh[V_KM] > 0.0  # the absorber between the mount's node and the wheel
-    s_abs = y[ZN] - y[ZU] if mounted else s
-    sd_abs = y[VN] - y[VU] if mounted else sd
-    x, status = clamp_stroke(kind, ap, veh[V_X0] + mr * s_abs)
-    terms = port(kind, ap, command, x, mr * sd_abs, y[CURRENT])
-    (inertance, f_abs, p_damper, p_electrical, p_copper, p_threshold, p_friction, current,
-     forcing, decay, rotor_speed, damping, mesh) = terms  # fmt: skip
-    d_inertance, d_force, tt_accel, tt_rest, per_torque = mesh
+def _car_slot(w, c, r_y, r_dy, r_aux, r_road, r_tmp, veh, i, kind, ap):
+    """The car's part of :func:`rhs_slots` for slot c (car i), from the port's outputs."""
+    zs, zu, vs, vu = w[r_y + ZS, c], w[r_y + ZU, c], w[r_y + VS, c], w[r_y + VU, c]
+    zn, vn = w[r_y + ZN, c], w[r_y + VN, c]
+    s = zs - zu
+    sd = vs - vu
+    mr = veh[i, V_MR]
+    mounted = veh[i, V_KM] > 0.0
+    x = w[r_tmp + T_X, c]
+    inertance, f_abs = w[r_tmp + T_INERTANCE, c], w[r_tmp + T_FORCE, c]
+    p_electrical, p_friction = w[r_tmp + T_ELECTRICAL, c], w[r_tmp + T_FRICTION, c]
+    i_port, forcing, decay = w[r_tmp + T_CURRENT, c], w[r_tmp + T_FORCING, c], w[r_tmp + T_DECAY, c]
+    d_inertance, d_force = w[r_tmp + T_D_INERTANCE, c], w[r_tmp + T_D_FORCE, c]
+    tt_accel, tt_rest = w[r_tmp + T_TT_ACCEL, c], w[r_tmp + T_TT_REST, c]
+    per_torque = w[r_tmp + T_PER_TORQUE, c]
+    z_road, zd_road = w[r_road, c], w[r_road + 1, c]
     b = mr * mr * inertance
     f_wheel = mr * f_abs
 
-    m_s, m_u, g = veh[V_MS], veh[V_MU], veh[V_G]
-    bump, rebound, k1, k3 = veh[V_BUMP], veh[V_REBOUND], veh[V_K1], veh[V_K3]
-    solid, k_solid, onset = veh[V_SOLID], veh[V_KSOLID], veh[V_ONSET]
-    f_spring = m_s * g - veh[V_KS] * s
+    m_s, m_u, g = veh[i, V_MS], veh[i, V_MU], veh[i, V_G]
+    bump, rebound, k1, k3 = veh[i, V_BUMP], veh[i, V_REBOUND], veh[i, V_K1], veh[i, V_K3]
+    solid, k_solid, onset = veh[i, V_SOLID], veh[i, V_KSOLID], veh[i, V_ONSET]
+    f_spring = m_s * g - veh[i, V_KS] * s
     f_stop = stop_force(
-        s, sd, bump, rebound, k1, k3, solid, k_solid, onset, veh[V_CSTOP], veh[V_CRAMP]
+        s, sd, bump, rebound, k1, k3, solid, k_solid, onset, veh[i, V_CSTOP], veh[i, V_CRAMP]
     )
-    compression = veh[V_DELTA0] + z_road - y[ZU]
-    compression_rate = zd_road - y[VU]
-    f_tyre = tyre_force(compression, compression_rate, veh[V_KT], veh[V_CT])
+    compression = veh[i, V_DELTA0] + z_road - zu
+    compression_rate = zd_road - vu
+    f_tyre = tyre_force(compression, compression_rate, veh[i, V_KT], veh[i, V_CT])
 
     # the absorber's body-side end: the body, or the mount's node (whose weight its preloaded
     # mount carries: f_mount is the rest of the mount's force on the node)
-    m_up = veh[V_MN] if mounted else m_s
-    e_mount = y[ZN] - y[ZS] if mounted else 0.0
-    ed_mount = y[VN] - y[VS] if mounted else 0.0
-    f_mount = -veh[V_KM] * e_mount - veh[V_CM] * ed_mount
+    m_up = veh[i, V_MN] if mounted else m_s
+    e_mount = zn - zs if mounted else 0.0
+    ed_mount = vn - vs if mounted else 0.0
+    f_mount = -veh[i, V_KM] * e_mount - veh[i, V_CM] * ed_mount
     if d_inertance != 0.0 or d_force != 0.0:
         # mesh friction on the transmitted torque T_t, which depends on the acceleration: try
         # its branch σ = +1, else -1 (the force is monotone in x'': one branch is consistent)
@@ -225,12 +302,14 @@ def car_rhs(y, veh, kind, ap, command, z_road, zd_road, dy, aux):
         a_up, a_u = _accelerations(m_up, m_u, b, q_up, q_u)
     if mounted:
         a_s = (-m_s * g + f_spring + f_stop - f_mount) / (m_s - m_up)
-        dy[ZN] = y[VN]
-        dy[VN] = a_up
-        dy[E_MOUNT] = veh[V_CM] * ed_mount * ed_mount
+        w[r_dy + ZN, c] = vn
+        w[r_dy + VN, c] = a_up
+        w[r_dy + E_MOUNT, c] = veh[i, V_CM] * ed_mount * ed_mount
     else:
         a_s = a_up
-        dy[ZN] = dy[VN] = dy[E_MOUNT] = 0.0
+        w[r_dy + ZN, c] = 0.0
+        w[r_dy + VN, c] = 0.0
+        w[r_dy + E_MOUNT, c] = 0.0
 
     # d/dt of the stops' elastic energy, to separate their damping loss
     elastic_rate = 0.0
@@ -240,46 +319,45 @@ def car_rhs(y, veh, kind, ap, command, z_road, zd_road, dy, aux):
     elif s > rebound:
         f_el, _ = stop_elastic(s - rebound, k1, k3, solid, k_solid, onset)
         elastic_rate = f_el * sd
-    tyre_elastic_rate = veh[V_KT] * max(compression, 0.0) * compression_rate
+    tyre_elastic_rate = veh[i, V_KT] * max(compression, 0.0) * compression_rate
     # the converter's share of the load's power: its losses and brake (zero without one)
-    p_load = p_electrical - load_magnetic(ap, current, forcing, decay)
+    p_load = p_electrical - load_magnetic(ap, i_port, forcing, decay)
     p_converter = p_brake = 0.0
     if kind == RSA_KIND:
         p_converter, p_brake, _ = converter_power_split(
-            p_load, current, ap[A_STANDBY], ap[A_RCONV], ap[A_VSWITCH], ap[A_CHARGE]
+            p_load, i_port, ap[A_STANDBY], ap[A_RCONV], ap[A_VSWITCH], ap[A_CHARGE]
         )
 
-    dy[ZS] = y[VS]
-    dy[ZU] = y[VU]
-    dy[VS] = a_s
-    dy[VU] = a_u
-    dy[CURRENT] = forcing  # the integrator adds the decay -λ i exactly
-    dy[E_ROAD] = f_tyre * zd_road  # the integrator uses an exact identity (_book_road_work)
-    dy[E_ROAD_ABS] = abs(f_tyre * zd_road)
-    dy[E_TYRE] = f_tyre * compression_rate - tyre_elastic_rate
-    dy[E_STOP] = -f_stop * sd - elastic_rate
-    dy[E_DAMPER] = p_damper
+    w[r_dy + ZS, c] = vs
+    w[r_dy + ZU, c] = vu
+    w[r_dy + VS, c] = a_s
+    w[r_dy + VU, c] = a_u
+    w[r_dy + CURRENT, c] = forcing  # the integrator adds the decay -λ i exactly
+    w[r_dy + E_ROAD, c] = f_tyre * zd_road  # the integrator uses an exact identity
+    w[r_dy + E_ROAD_ABS, c] = abs(f_tyre * zd_road)
+    w[r_dy + E_TYRE, c] = f_tyre * compression_rate - tyre_elastic_rate
+    w[r_dy + E_STOP, c] = -f_stop * sd - elastic_rate
+    w[r_dy + E_DAMPER, c] = w[r_tmp + T_DAMPER, c]
     # into the battery (or the load); the integrator subtracts the magnetic energy's change
-    dy[E_HARVESTED] = p_electrical - p_converter - p_brake
-    dy[E_COPPER] = p_copper
-    dy[E_THRESHOLD] = p_threshold
-    dy[E_FRICTION] = p_friction
-    dy[E_CONVERTER] = p_converter
-    dy[E_BRAKE] = p_brake
+    w[r_dy + E_HARVESTED, c] = p_electrical - p_converter - p_brake
+    w[r_dy + E_COPPER, c] = w[r_tmp + T_COPPER, c]
+    w[r_dy + E_THRESHOLD, c] = w[r_tmp + T_THRESHOLD, c]
+    w[r_dy + E_FRICTION, c] = p_friction
+    w[r_dy + E_CONVERTER, c] = p_converter
+    w[r_dy + E_BRAKE, c] = p_brake
 
-    aux[X_AS] = a_s
-    aux[X_AU] = a_u
-    aux[X_S] = s
-    aux[X_SD] = sd
-    aux[X_ROTOR] = rotor_speed
-    aux[X_FT] = f_tyre
-    aux[X_PHARV] = p_load - p_converter - p_brake
-    aux[X_STROKE] = x
-    aux[X_CURRENT] = current
-    aux[X_INERTANCE] = b
-    aux[X_DAMPING] = mr * mr * damping
-    aux[X_DECAY] = decay
-    return status
+    w[r_aux + X_AS, c] = a_s
+    w[r_aux + X_AU, c] = a_u
+    w[r_aux + X_S, c] = s
+    w[r_aux + X_SD, c] = sd
+    w[r_aux + X_ROTOR, c] = w[r_tmp + T_ROTOR, c]
+    w[r_aux + X_FT, c] = f_tyre
+    w[r_aux + X_PHARV, c] = p_load - p_converter - p_brake
+    w[r_aux + X_STROKE, c] = x
+    w[r_aux + X_CURRENT, c] = i_port
+    w[r_aux + X_INERTANCE, c] = b
+    w[r_aux + X_DAMPING, c] = mr * mr * w[r_tmp + T_DAMPING, c]
+    w[r_aux + X_DECAY, c] = decay
 
 
 @numba.njit(inline="always", **_JIT)
@@ -323,13 +401,28 @@ def mechanical_energy(y, veh, kind, ap, z_road):
 
 @numba.njit(**_JIT)
 def rhs_batch(y, veh, kind, ap, command, z_road, zd_road):
-    """:func:`car_rhs` over rows of states, compiled as in the kernel: (derivatives, aux,
+    """:func:`rhs_slots` over rows of states, compiled as in the kernel: (derivatives, aux,
     status). For checking the compiled path against independent models."""
-    n = y.shape[0]
+    n, n_state = y.shape
+    r_dy = n_state
+    r_aux = r_dy + n_state
+    r_road = r_aux + N_AUX_ALL
+    r_tmp = r_road + 2
+    w = np.empty((r_tmp + N_RHS_TEMPORARIES, n))
+    for c in range(n):
+        for j in range(n_state):
+            w[j, c] = y[c, j]
+        w[r_road, c] = z_road[c]
+        w[r_road + 1, c] = zd_road[c]
+    no_mask = np.zeros((1, 1), dtype=np.int64)
+    rhs_slots(w, 0, n, no_mask, -1, 0, r_dy, r_aux, r_road, r_tmp, veh, 0, kind, ap, command)
     dy = np.empty_like(y)
     aux = np.empty((n, N_AUX_ALL))
     status = np.empty(n, dtype=np.int64)
-    for i in range(n):
-        status[i] = car_rhs(y[i], veh[i], kind, ap, command[i], z_road[i], zd_road[i], dy[i],
-                            aux[i])  # fmt: skip
+    for c in range(n):
+        for j in range(n_state):
+            dy[c, j] = w[r_dy + j, c]
+        for j in range(N_AUX_ALL):
+            aux[c, j] = w[r_aux + j, c]
+        status[c] = int(w[r_tmp + T_STATUS, c])
     return dy, aux, status

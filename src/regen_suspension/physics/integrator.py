@@ -24,7 +24,13 @@ import numpy as np
 
 from ..metrics.iso2631 import filter_step
 from .absorber import A_IND, RSA_KIND
-from .dynamics import car_rhs, mechanical_energy, reverses_with_kink
+from .dynamics import (
+    N_RHS_TEMPORARIES,
+    T_STATUS,
+    mechanical_energy,
+    reverses_with_kink,
+    rhs_slots,
+)
 from .layout import (
     B_CURTAILED,
     B_SOC,
@@ -36,6 +42,7 @@ from .layout import (
     FAILURE_NONFINITE,
     N_AUX,
     N_AUX_ALL,
+    N_STATE,
     S_AS2,
     S_AW2,
     S_AW4,
@@ -117,52 +124,62 @@ ROAD_SAMPLES_PER_STEP = 0.75
 KINK_SUBSTEPS = 32
 #: The most sub-steps a physics step may take; a configuration that needs more is refused.
 MAX_SUBSTEPS = 256
-#: cars interleaved by one thread of the kernel
+#: cars a thread of the kernel advances together (rows of its struct of arrays): 16, or for
+#: a batch smaller than SMALL_BATCH 8, so that a small batch still spreads over the cores
 CHUNK = 16
+SMALL_CHUNK = 8
+SMALL_BATCH = 64
 
 _JIT = {"cache": True, "error_model": "numpy"}
 
 
 @numba.njit(inline="always", **_JIT)
-def stiffest_rate(veh, s, sd, sdd, inertance, damping, h):
-    """Upper bounds of the car's fastest local oscillation and damping rate (1/s) over a step
+def _stiffest_rate(veh, i, s, sd, sdd, inertance, damping, h):
+    """Upper bounds of car i's fastest local oscillation and damping rate (1/s) over a step
     of ``h`` (s), and whether a stop is engaged: the undamped frequency (trace of M⁻¹K) and
     the damping rate (trace of M⁻¹C),
     with the end stops' tangent stiffness at the deepest penetration the step can reach
     (the deflection s, its rate sd and acceleration sdd extrapolated), the tyre, and the
     absorber's inertance and largest incremental damping at the wheel."""
     s_end = s + (sd + 0.5 * sdd * h) * h
-    p_bump = max(-veh[V_BUMP] - s, -veh[V_BUMP] - s_end)
-    p_rebound = max(s - veh[V_REBOUND], s_end - veh[V_REBOUND])
+    p_bump = max(-veh[i, V_BUMP] - s, -veh[i, V_BUMP] - s_end)
+    p_rebound = max(s - veh[i, V_REBOUND], s_end - veh[i, V_REBOUND])
     depth = max(p_bump, p_rebound)
     k_stop = stop_tangent_stiffness(
-        depth, veh[V_K1], veh[V_K3], veh[V_SOLID], veh[V_KSOLID], veh[V_ONSET]
+        depth, veh[i, V_K1], veh[i, V_K3], veh[i, V_SOLID], veh[i, V_KSOLID], veh[i, V_ONSET]
     )
-    c_stop = veh[V_CSTOP] if depth > 0.0 else 0.0
-    omega2, rate_c = mode_traces(veh, inertance, damping, k_stop, c_stop)
+    c_stop = veh[i, V_CSTOP] if depth > 0.0 else 0.0
+    omega2, rate_c = mode_traces(veh, i, inertance, damping, k_stop, c_stop)
     return math.sqrt(omega2), rate_c, depth > 0.0
 
 
+@numba.njit(**_JIT)
+def stiffest_rate(veh, s, sd, sdd, inertance, damping, h):
+    """:func:`_stiffest_rate` of one car's parameter vector ``veh`` (layout ``V_*``)."""
+    return _stiffest_rate(veh.reshape((1, veh.shape[0])), 0, s, sd, sdd, inertance, damping, h)
+
+
 @numba.njit(inline="always", **_JIT)
-def mode_traces(veh, b, damping, k_stop, c_stop):
-    """Traces of M⁻¹K (1/s², bounds the fastest ω²) and M⁻¹C (1/s, the damping rate) of the
-    car with the absorber's inertance b (kg) and damping (N s/m) at the wheel and a stop's
+def mode_traces(veh, i, b, damping, k_stop, c_stop):
+    """Traces of M⁻¹K (1/s², bounds the fastest ω²) and M⁻¹C (1/s, the damping rate) of
+    car i with the absorber's inertance b (kg) and damping (N s/m) at the wheel and a stop's
     tangent stiffness and damping; with a top mount, of the three masses (body, node,
     wheel), the absorber between node and wheel."""
-    m_s, m_u = veh[V_MS], veh[V_MU]
-    if veh[V_KM] == 0.0:
+    m_s, m_u = veh[i, V_MS], veh[i, V_MU]
+    if veh[i, V_KM] == 0.0:
         inv_det = 1.0 / (m_s * m_u + b * (m_s + m_u))
-        omega2 = ((veh[V_KS] + k_stop) * (m_s + m_u) + veh[V_KT] * (m_s + b)) * inv_det
-        rate_c = ((damping + c_stop) * (m_s + m_u) + veh[V_CT] * (m_s + b)) * inv_det
+        omega2 = ((veh[i, V_KS] + k_stop) * (m_s + m_u) + veh[i, V_KT] * (m_s + b)) * inv_det
+        rate_c = ((damping + c_stop) * (m_s + m_u) + veh[i, V_CT] * (m_s + b)) * inv_det
         return omega2, rate_c
-    m_n, k_m, c_m = veh[V_MN], veh[V_KM], veh[V_CM]
+    m_n, k_m, c_m = veh[i, V_MN], veh[i, V_KM], veh[i, V_CM]
     m_body = m_s - m_n
     inv_det = 1.0 / (m_n * m_u + b * (m_n + m_u))
-    k_wheel = veh[V_KS] + k_stop + veh[V_KT]
-    omega2 = (veh[V_KS] + k_stop + k_m) / m_body
+    k_wheel = veh[i, V_KS] + k_stop + veh[i, V_KT]
+    omega2 = (veh[i, V_KS] + k_stop + k_m) / m_body
     omega2 += ((m_u + b) * k_m + (m_n + b) * k_wheel) * inv_det
     rate_c = (c_stop + c_m) / m_body
-    rate_c += (damping * (m_n + m_u) + (m_u + b) * c_m + (m_n + b) * (c_stop + veh[V_CT])) * inv_det
+    rate_c += (damping * (m_n + m_u) + (m_u + b) * c_m
+               + (m_n + b) * (c_stop + veh[i, V_CT])) * inv_det  # fmt: skip
     return omega2, rate_c
 
 
@@ -174,21 +191,23 @@ def _crosses(value, rate, h):
 
 
 @numba.njit(inline="always", **_JIT)
-def _branches(veh, kinked, y, z_road, zd_road):
-    """Which branch each piecewise force law is on (a bit each): the tyre pressing on the
-    road, the bump stop engaged, the rebound stop engaged, and for a kinked absorber
-    (:func:`dynamics.reverses_with_kink`) the stroke extending. A (sub-)step whose end differs
-    from its start crossed a kink that the start's extrapolation did not foresee."""
-    compression = veh[V_DELTA0] + z_road - y[ZU]
-    pressing = compression > 0.0 and veh[V_KT] * compression + veh[V_CT] * (zd_road - y[VU]) > 0.0
-    s = y[ZS] - y[ZU]
+def _branches(veh, i, kinked, w, c, z_road, zd_road):
+    """Which branch each piecewise force law of car i (slot c) is on (a bit each): the tyre
+    pressing on the road, the bump stop engaged, the rebound stop engaged, and for a kinked
+    absorber (:func:`dynamics.reverses_with_kink`) the stroke extending. A (sub-)step whose
+    end differs from its start crossed a kink that the start's extrapolation did not foresee."""
+    zu, vu = w[R_Y + ZU, c], w[R_Y + VU, c]
+    compression = veh[i, V_DELTA0] + z_road - zu
+    force = veh[i, V_KT] * compression + veh[i, V_CT] * (zd_road - vu)
+    pressing = compression > 0.0 and force > 0.0
+    s = w[R_Y + ZS, c] - zu
     bits = 1 if pressing else 0
-    if s < -veh[V_BUMP]:
+    if s < -veh[i, V_BUMP]:
         bits += 2
-    if s > veh[V_REBOUND]:
+    if s > veh[i, V_REBOUND]:
         bits += 4
-    upper = y[VN] if veh[V_KM] > 0.0 else y[VS]  # the absorber's body-side end
-    if kinked and veh[V_MR] * (upper - y[VU]) > 0.0:
+    upper = w[R_Y + VN, c] if veh[i, V_KM] > 0.0 else w[R_Y + VS, c]  # the body-side end
+    if kinked and veh[i, V_MR] * (upper - vu) > 0.0:
         bits += 8
     return bits
 
@@ -201,26 +220,29 @@ def _reversal_substeps(kinked, mr, sd, sdd, h):
 
 
 @numba.njit(inline="always", **_JIT)
-def _substeps(veh, kinked, y, aux, z_road, zd_road, h, road_rate):
-    """Sub-steps of the (rest of a) physics step h (s) from a stage-0 evaluation: by the
-    local rates (:func:`stiffest_rate`), the road samples passed, and at least KINK_SUBSTEPS
-    when the tyre lands or lifts off, a stop engages or releases, or the absorber's kinked
-    force reverses (:func:`_reversal_substeps`) within it (a stiffness jump there costs
-    accuracy in proportion to the step squared)."""
-    s, sd, sdd = aux[X_S], aux[X_SD], aux[X_AS] - aux[X_AU]
+def _substeps(veh, i, kinked, w, c, r_aux, z_road, zd_road, h, road_rate):
+    """Sub-steps of the (rest of a) physics step h (s) of car i (slot c) from a stage-0
+    evaluation (auxiliary outputs from row ``r_aux``): by the local rates
+    (:func:`stiffest_rate`), the road samples passed, and at least KINK_SUBSTEPS when the tyre
+    lands or lifts off, a stop engages or releases, or the absorber's kinked force reverses
+    (:func:`_reversal_substeps`) within it (a stiffness jump there costs accuracy in
+    proportion to the step squared)."""
+    s, sd = w[r_aux + X_S, c], w[r_aux + X_SD, c]
+    sdd = w[r_aux + X_AS, c] - w[r_aux + X_AU, c]
     sd_mean = sd + 0.5 * sdd * h
-    kink = _crosses(veh[V_DELTA0] + z_road - y[ZU], zd_road - y[VU], h)
-    kink = kink or _crosses(-veh[V_BUMP] - s, -sd_mean, h)
-    kink = kink or _crosses(s - veh[V_REBOUND], sd_mean, h)
-    switching = _reversal_substeps(kinked, veh[V_MR], sd, sdd, h)
+    kink = _crosses(veh[i, V_DELTA0] + z_road - w[R_Y + ZU, c], zd_road - w[R_Y + VU, c], h)
+    kink = kink or _crosses(-veh[i, V_BUMP] - s, -sd_mean, h)
+    kink = kink or _crosses(s - veh[i, V_REBOUND], sd_mean, h)
+    switching = _reversal_substeps(kinked, veh[i, V_MR], sd, sdd, h)
     reach = abs(sd_mean) * h
-    if switching == 1 and not kink and -veh[V_BUMP] + reach < s < veh[V_REBOUND] - reach:
-        omega2, rate_c = mode_traces(veh, aux[X_INERTANCE], aux[X_DAMPING], 0.0, 0.0)
+    inertance, damping = w[r_aux + X_INERTANCE, c], w[r_aux + X_DAMPING, c]
+    if switching == 1 and not kink and -veh[i, V_BUMP] + reach < s < veh[i, V_REBOUND] - reach:
+        omega2, rate_c = mode_traces(veh, i, inertance, damping, 0.0, 0.0)
         hh = h * h
         if (hh * omega2 <= OSCILLATION_STEP * OSCILLATION_STEP and h * rate_c <= DAMPING_STEP
                 and h * road_rate <= ROAD_SAMPLES_PER_STEP):  # fmt: skip
             return 1  # one step: no square root, no division by the targets
-    rates = stiffest_rate(veh, s, sd, sdd, aux[X_INERTANCE], aux[X_DAMPING], h)
+    rates = _stiffest_rate(veh, i, s, sd, sdd, inertance, damping, h)
     n = max(substeps_for(rates, h, road_rate), switching)
     return max(n, KINK_SUBSTEPS) if kink else n
 
@@ -257,363 +279,435 @@ def phi_functions(z):
 
 
 @numba.njit(**_JIT)
-def etd_coefficients(decay, h, out):
+def etd_coefficients(decay, h, out, col):
     """Coefficients of Cox & Matthews' ETDRK4 (2002), the exponential method of RK4's nodes,
-    for ``di/dt = N - λ i`` with decay λ (1/s, inf: open circuit) over a step h (s): out[0]
-    = 1 (in use), out[1:] = e^z, e^{z/2}, (h/2) φ1(z/2), and the weights of N1, N2 and N3, N4
-    with z = -λ h."""
-    out[0] = 1.0
+    for ``di/dt = N - λ i`` with decay λ (1/s, inf: open circuit) over a step h (s), into
+    column ``col`` of ``out``: out[0] = 1 (in use), out[1:] = e^z, e^{z/2}, (h/2) φ1(z/2),
+    and the weights of N1, N2 and N3, N4 with z = -λ h."""
+    out[0, col] = 1.0
     if np.isinf(decay):
         for j in range(1, 7):
-            out[j] = 0.0
+            out[j, col] = 0.0
         return
     z = -decay * h
     p1, p2, p3 = phi_functions(z)
-    out[1] = math.exp(z)
-    out[2] = math.exp(0.5 * z)
+    out[1, col] = math.exp(z)
+    out[2, col] = math.exp(0.5 * z)
     half, _, _ = phi_functions(0.5 * z)
-    out[3] = 0.5 * h * half
-    out[4] = h * (p1 - 3.0 * p2 + 4.0 * p3)
-    out[5] = h * (p2 - 2.0 * p3)
-    out[6] = h * (4.0 * p3 - p2)
+    out[3, col] = 0.5 * h * half
+    out[4, col] = h * (p1 - 3.0 * p2 + 4.0 * p3)
+    out[5, col] = h * (p2 - 2.0 * p3)
+    out[6, col] = h * (4.0 * p3 - p2)
+
+
+# -- a chunk's work array: each quantity a row over the chunk's cars (struct of arrays) ------
+N_STAGES = 4  # RK4
+R_Y = 0  # the state (N_STATE rows, layout ZS..)
+R_YST = R_Y + N_STATE  # the stage's state
+R_K = R_YST + N_STATE  # the stages' derivatives: row R_K + st * N_STATE + j
+R_AUX = R_K + N_STAGES * N_STATE  # stage 0's auxiliary outputs (X_*)
+R_AUXD = R_AUX + N_AUX_ALL  # the other evaluations'
+R_YSTART = R_AUXD + N_AUX_ALL  # the state at the physics step's start (restored on failure)
+R_YSUB = R_YSTART + N_STATE  # at the sub-step's start
+R_HIST = R_YSUB + N_STATE  # the stages' armature currents
+R_ETD = R_HIST + N_STAGES  # exponential-integrator coefficients (row R_ETD: in use)
+R_ROAD = R_ETD + 7  # the road's elevation (m) and rate (m/s) at the stage's time
+R_COMP0 = R_ROAD + 2  # the tyre's compression at the (sub-)step's start
+# the road's work, exactly but for the quadratures of the wheel's power (_book_road_work):
+R_WHEEL = R_COMP0 + 1  # Σ b_s F_t z_u' and Σ b_s F_t over the stages so far
+R_WSTART = R_WHEEL + 2  # their stage-0 values, restored by a redo
+R_HARV0 = R_WSTART + 2  # the harvested energy at the call's start
+R_TMP = R_HARV0 + 1  # the right-hand side's temporaries (dynamics.T_*)
+N_ROWS = R_TMP + N_RHS_TEMPORARIES
+# integer rows: running, running without sub-steps, status code, sub-steps, the force laws'
+# branches at the (sub-)step's start, the stage-0 code (kept by a redo), steps completed
+I_RUN, I_FAST, I_CODE, I_FINE, I_BRANCHES, I_CODE_START, I_DONE = range(7)
+N_IROWS = 7
 
 
 @numba.njit(inline="always", **_JIT)
-def _etd_stage(st, i_n, history, k_c, co):
-    """The current at stage ``st`` > 0 (A); ``history`` holds the stages' currents."""
-    if st == 1:
-        return co[2] * i_n + co[3] * k_c[0, CURRENT]
-    if st == 2:
-        return co[2] * i_n + co[3] * k_c[1, CURRENT]
-    return co[2] * history[1] + co[3] * (2.0 * k_c[2, CURRENT] - k_c[0, CURRENT])
+def chunk_width(n_cars):
+    """The cars of a chunk for a batch of ``n_cars``."""
+    return SMALL_CHUNK if n_cars < SMALL_BATCH else CHUNK
 
 
 @numba.njit(inline="always", **_JIT)
-def _etd_final(i_n, k_c, co):
-    n2n3 = k_c[1, CURRENT] + k_c[2, CURRENT]
-    return co[1] * i_n + co[4] * k_c[0, CURRENT] + 2.0 * co[5] * n2n3 + co[6] * k_c[3, CURRENT]
+def _road_into(w, c, road, i, spacing, distance, speed):
+    """The road's elevation and rate under car i (slot c) at ``distance`` (m)."""
+    z, slope = road_sample(road[i], spacing, distance)
+    w[R_ROAD, c] = z
+    w[R_ROAD + 1, c] = speed * slope
 
 
 @numba.njit(inline="always", **_JIT)
-def _stage(i, c, st, h, t_start, y, y_stage, k, aux_out, veh, kind, ap, road, spacing,
-           distance0, speed, rk_a, rk_c, command, road_z, road_slope, etd, history):  # fmt: skip
-    """Evaluate stage ``st`` of car i (chunk slot c) for a step of h (s) from ``t_start`` (s,
-    the car's clock); returns the right-hand side's status code."""
-    n_state = y.shape[1]
-    if st == 0:
-        for j in range(n_state):
-            y_stage[c, j] = y[i, j]
-    else:
-        step_a = h * rk_a[st]
-        for j in range(n_state):
-            y_stage[c, j] = y[i, j] + step_a * k[c, st - 1, j]
-        if etd[c, 0] != 0.0:
-            y_stage[c, CURRENT] = _etd_stage(st, y[i, CURRENT], history[c], k[c], etd[c])
-    history[c, st] = y_stage[c, CURRENT]
-    if st == 0 or rk_c[st] != rk_c[st - 1]:  # RK4's middle stages share a time
+def _stage_zero(w, c, i, h, t_start, road, spacing, distance0, speed, rk_c):
+    """Stage 0 of a (sub-)step of h (s) from ``t_start`` (s, the car's clock) of car i: the
+    stage state is the state; the road at the step's start."""
+    for j in range(N_STATE):
+        w[R_YST + j, c] = w[R_Y + j, c]
+    w[R_HIST, c] = w[R_Y + CURRENT, c]
+    distance = distance0[i] + speed[i] * (t_start + rk_c[0] * h)
+    _road_into(w, c, road, i, spacing, distance, speed[i])
+
+
+@numba.njit(inline="always", **_JIT)
+def _stage_state(w, c, i, st, h, t_start, road, spacing, distance0, speed, rk_a, rk_c):
+    """The state of stage ``st`` > 0 of car i (slot c) for a step of h (s) from ``t_start``,
+    and the road at its time (RK4's middle stages share one)."""
+    step_a = h * rk_a[st]
+    k_prev = R_K + (st - 1) * N_STATE
+    for j in range(N_STATE):
+        w[R_YST + j, c] = w[R_Y + j, c] + step_a * w[k_prev + j, c]
+    if w[R_ETD, c] != 0.0:
+        w[R_YST + CURRENT, c] = _etd_stage(w, c, st)
+    w[R_HIST + st, c] = w[R_YST + CURRENT, c]
+    if rk_c[st] != rk_c[st - 1]:
         distance = distance0[i] + speed[i] * (t_start + rk_c[st] * h)
-        road_z[c], road_slope[c] = road_sample(road[i], spacing, distance)
-    return car_rhs(y_stage[c], veh[i], kind, ap, command[i], road_z[c], speed[i] * road_slope[c],
-                   k[c, st], aux_out)  # fmt: skip
+        _road_into(w, c, road, i, spacing, distance, speed[i])
 
 
 @numba.njit(inline="always", **_JIT)
-def _combine(i, c, h, y, k, rk_b, ap, etd):
-    """Complete car i's step of h (s); False if the state is no longer finite."""
-    n_state = y.shape[1]
+def _etd_stage(w, c, st):
+    """The current at stage ``st`` > 0 (A) of slot c by ETDRK4."""
+    i_n = w[R_Y + CURRENT, c]
+    if st == 1:
+        return w[R_ETD + 2, c] * i_n + w[R_ETD + 3, c] * w[R_K + CURRENT, c]
+    if st == 2:
+        return w[R_ETD + 2, c] * i_n + w[R_ETD + 3, c] * w[R_K + N_STATE + CURRENT, c]
+    n3 = 2.0 * w[R_K + 2 * N_STATE + CURRENT, c] - w[R_K + CURRENT, c]
+    return w[R_ETD + 2, c] * w[R_HIST + 1, c] + w[R_ETD + 3, c] * n3
+
+
+@numba.njit(inline="always", **_JIT)
+def _etd_final(w, c, i_n):
+    n1, n2 = w[R_K + CURRENT, c], w[R_K + N_STATE + CURRENT, c]
+    n3, n4 = w[R_K + 2 * N_STATE + CURRENT, c], w[R_K + 3 * N_STATE + CURRENT, c]
+    n2n3 = n2 + n3
+    return (w[R_ETD + 1, c] * i_n + w[R_ETD + 4, c] * n1 + 2.0 * w[R_ETD + 5, c] * n2n3
+            + w[R_ETD + 6, c] * n4)  # fmt: skip
+
+
+@numba.njit(inline="always", **_JIT)
+def _combine(w, c, h, rk_b, ap):
+    """Complete slot c's step of h (s); False if the state is no longer finite."""
     stages = rk_b.shape[0]
-    i_old = y[i, CURRENT]
+    i_old = w[R_Y + CURRENT, c]
     total = 0.0  # a NaN or infinity anywhere makes the sum non-finite: one test, not 14
-    for j in range(n_state):
+    for j in range(N_STATE):
         acc = 0.0
         for st in range(stages):
-            acc += rk_b[st] * k[c, st, j]
-        y[i, j] += h * acc
-        total += y[i, j]
-    if etd[c, 0] != 0.0:
-        i_new = _etd_final(i_old, k[c], etd[c])
-        y[i, CURRENT] = i_new
+            acc += rk_b[st] * w[R_K + st * N_STATE + j, c]
+        w[R_Y + j, c] += h * acc
+        total += w[R_Y + j, c]
+    if w[R_ETD, c] != 0.0:
+        i_new = _etd_final(w, c, i_old)
+        w[R_Y + CURRENT, c] = i_new
         # the magnetic energy's change, exactly: what is left reached the load
-        y[i, E_HARVESTED] -= 0.5 * ap[A_IND] * (i_new * i_new - i_old * i_old)
+        w[R_Y + E_HARVESTED, c] -= 0.5 * ap[A_IND] * (i_new * i_new - i_old * i_old)
         total += i_new
     return np.isfinite(total)
 
 
 @numba.njit(inline="always", **_JIT)
-def _book_road_work(y_i, y_from, veh, k_c, rk_b, h, compression_start, compression_end, wheel):
-    """Book the road's work on the car over a (sub-)step of h (s) into ``y_i[E_ROAD]``, from
-    its value at the start ``y_from``, by the identity F z_r' = (F δ' - k_t δ⁺ δ') +
-    d/dt(k_t δ⁺² / 2) + F z_u' (δ the tyre's compression, δ⁺ = max(δ, 0), F the tyre force,
-    z_r' = δ' + z_u'): the tyre's elastic energy change exactly, the quadratures of its damping
-    loss (the ledger's own) and of the power F z_u' into the wheel (``wheel[0]``, Σ b_s F_s
-    z_u's). The plain quadrature of F z_r' errs where the road is rough: its terms are each many
-    times their sum (the static load times road velocities of metres per second), and the
-    road's rate carries its sample-scale content (5 % of one 1 ms step's work on class H at
-    10 m/s, the state right to 1e-7). Where the force is zero at every stage (``wheel[1]``,
-    Σ b_s F_s, is 0: airborne, or compressed but pulled to zero by the tyre's damping) the road
-    does no work and the tyre's loss is the release of its elastic energy, both exactly."""
+def _book_road_work(w, c, r_from, veh, i, rk_b, h, compression_start, compression_end):
+    """Book the road's work on car i (slot c) over a (sub-)step of h (s) into its E_ROAD,
+    from its value at the start (state rows ``r_from``), by the identity F z_r' = (F δ' -
+    k_t δ⁺ δ') + d/dt(k_t δ⁺² / 2) + F z_u' (δ the tyre's compression, δ⁺ = max(δ, 0), F the
+    tyre force, z_r' = δ' + z_u'): the tyre's elastic energy change exactly, the quadratures
+    of its damping loss (the ledger's own) and of the power F z_u' into the wheel (row
+    R_WHEEL, Σ b_s F_s z_u's). The plain quadrature of F z_r' errs where the road is rough:
+    its terms are each many times their sum (the static load times road velocities of metres
+    per second), and the road's rate carries its sample-scale content (5 % of one 1 ms step's
+    work on class H at 10 m/s, the state right to 1e-7). Where the force is zero at every
+    stage (row R_WHEEL + 1, Σ b_s F_s, is 0: airborne, or compressed but pulled to zero by
+    the tyre's damping) the road does no work and the tyre's loss is the release of its
+    elastic energy, both exactly."""
     d0, d1 = max(compression_start, 0.0), max(compression_end, 0.0)
-    elastic = 0.5 * veh[V_KT] * (d1 * d1 - d0 * d0)
-    if wheel[1] > 0.0:
+    elastic = 0.5 * veh[i, V_KT] * (d1 * d1 - d0 * d0)
+    if w[R_WHEEL + 1, c] > 0.0:
         tyre_loss = 0.0
         for st in range(rk_b.shape[0]):
-            tyre_loss += rk_b[st] * k_c[st, E_TYRE]
-        y_i[E_ROAD] = y_from[E_ROAD] + (elastic + h * (tyre_loss + wheel[0]))
+            tyre_loss += rk_b[st] * w[R_K + st * N_STATE + E_TYRE, c]
+        w[R_Y + E_ROAD, c] = w[r_from + E_ROAD, c] + (elastic + h * (tyre_loss + w[R_WHEEL, c]))
     else:
-        y_i[E_ROAD] = y_from[E_ROAD]
-        y_i[E_TYRE] = y_from[E_TYRE] - elastic
+        w[R_Y + E_ROAD, c] = w[r_from + E_ROAD, c]
+        w[R_Y + E_TYRE, c] = w[r_from + E_TYRE, c] - elastic
 
 
 @numba.njit(inline="always", **_JIT)
-def _wheel_start(wheel_c, weight, force, wheel_speed):
+def _wheel_start(w, c, weight, force, wheel_speed):
     """Start the (sub-)step's quadratures of F z_u' and F with stage 0's values."""
-    wheel_c[0] = weight * force * wheel_speed
-    wheel_c[1] = weight * force
+    w[R_WHEEL, c] = weight * force * wheel_speed
+    w[R_WHEEL + 1, c] = weight * force
 
 
 @numba.njit(inline="always", **_JIT)
-def _wheel_add(wheel_c, weight, force, wheel_speed):
-    wheel_c[0] += weight * force * wheel_speed
-    wheel_c[1] += weight * force
+def _wheel_add(w, c, weight, force, wheel_speed):
+    w[R_WHEEL, c] += weight * force * wheel_speed
+    w[R_WHEEL + 1, c] += weight * force
 
 
 @numba.njit(inline="always", **_JIT)
-def _static_load(veh):
-    """(m_s + m_u) g (N): the tyre's static load."""
-    return (veh[V_MS] + veh[V_MU]) * veh[V_G]
+def _static_load(veh, i):
+    """(m_s + m_u) g (N): car i's tyre static load."""
+    return (veh[i, V_MS] + veh[i, V_MU]) * veh[i, V_G]
 
 
 @numba.njit(inline="always", **_JIT)
-def _solid_depth(veh, s):
+def _solid_depth(veh, i, s):
     """How far the deflection s (m) is into a stop's solid contact (m; <= 0: not solid)."""
-    return max(-veh[V_BUMP] - s, s - veh[V_REBOUND]) - veh[V_SOLID]
+    return max(-veh[i, V_BUMP] - s, s - veh[i, V_REBOUND]) - veh[i, V_SOLID]
+
+
+@numba.njit(inline="always", **_JIT)
+def _rhs(w, iw, lo, hi, mask_row, r_dy, r_aux, veh, first, kind, ap, command):
+    """The right-hand side at the stage states of slots lo..hi-1 (masked by ``mask_row``)."""
+    rhs_slots(w, lo, hi, iw, mask_row, R_YST, r_dy, r_aux, R_ROAD, R_TMP, veh, first, kind, ap,
+              command)  # fmt: skip
 
 
 def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a, rk_b, rk_c,
                   wk_blocks, wk_b, wk_c, wk_d, wk_state, stats, battery, battery_params, status,
                   sensors, command, n_sub, trace, record):  # fmt: skip
     """Advance every running car by ``n_sub`` physics steps. Cars are taken in chunks, the
-    chunks in parallel in the batched variant; inside a chunk the cars that need no sub-steps
-    are interleaved stage by stage so that the processor overlaps their arithmetic."""
-    n_cars, n_state = y.shape
+    chunks in parallel in the batched variant. A chunk's quantities are rows over its cars
+    (struct of arrays), and each stage of the cars that need no sub-steps is evaluated pass
+    by pass over all of them, so that the processor overlaps their arithmetic; a car that
+    needs sub-steps takes them alone. Every car's arithmetic is the same, in the same order,
+    whatever its chunk, its neighbours or the thread."""
+    n_cars = y.shape[0]
     stages = rk_b.shape[0]
     inductive = kind == RSA_KIND and ap[A_IND] > 0.0
     kinked = reverses_with_kink(kind)
-    n_chunks = (n_cars + CHUNK - 1) // CHUNK
+    width = chunk_width(n_cars)
+    n_chunks = (n_cars + width - 1) // width
     for chunk in numba.prange(n_chunks):
-        first = chunk * CHUNK
-        count = min(first + CHUNK, n_cars) - first
-        k = np.empty((CHUNK, stages, n_state))
-        y_stage = np.empty((CHUNK, n_state))  # one per car: no false sharing between cars
-        aux = np.empty((CHUNK, N_AUX_ALL))
-        aux_dummy = np.empty((CHUNK, N_AUX_ALL))
-        history = np.zeros((CHUNK, stages))  # the stages' armature currents
-        etd = np.zeros((CHUNK, 7))  # exponential-integrator coefficients (etd[c, 0]: in use)
-        harvested_before = np.empty(CHUNK)
-        road_z = np.empty(CHUNK)
-        road_slope = np.empty(CHUNK)
-        # the road's work, exactly but for the quadratures of the wheel's power (_book_road_work)
-        compression_start = np.empty(CHUNK)  # the tyre's compression at the (sub-)step's start
-        wheel = np.empty((CHUNK, 2))  # Σ b_s F_t z_u' and Σ b_s F_t over the stages so far
-        y_start = np.empty((CHUNK, n_state))  # state before the step: restored on failure
-        code_now = np.zeros(CHUNK, dtype=np.int64)
-        fine = np.ones(CHUNK, dtype=np.int64)
-        # the force laws' branches at the (sub-)step's start, and what a redo restores
-        branches_start = np.zeros(CHUNK, dtype=np.int64)
-        wheel_start = np.empty((CHUNK, 2))
-        code_start = np.zeros(CHUNK, dtype=np.int64)  # the stage-0 code, kept by a redo
-        y_sub = np.empty((CHUNK, n_state))
-        done = np.zeros(CHUNK, dtype=np.int64)  # physics steps completed by each car
+        first = chunk * width
+        count = min(first + width, n_cars) - first
+        w = np.empty((N_ROWS, width))
+        iw = np.zeros((N_IROWS, width), dtype=np.int64)
         for c in range(count):
-            harvested_before[c] = y[first + c, E_HARVESTED]
+            i = first + c
+            for j in range(N_STATE):
+                w[R_Y + j, c] = y[i, j]
+            w[R_HARV0, c] = y[i, E_HARVESTED]
+            w[R_ETD, c] = 0.0
+            for st in range(N_STAGES):
+                w[R_HIST + st, c] = 0.0
         for step in range(n_sub):
             # stage 0 at the step's start: the physics sample, and the step-size decision
             for c in range(count):
                 i = first + c
-                if status[i] != 0:
-                    continue  # a failed car stays frozen until it is restarted
-                for j in range(n_state):
-                    y_start[c, j] = y[i, j]
-                t_start = t0[i] + step * h
-                code_now[c] = _stage(i, c, 0, h, t_start, y, y_stage, k, aux[c], veh, kind, ap,
-                                     road, spacing, distance0, speed, rk_a, rk_c, command,
-                                     road_z, road_slope, etd, history)  # fmt: skip
-                compression_start[c] = veh[i, V_DELTA0] + road_z[c] - y[i, ZU]
-                _wheel_start(wheel[c], rk_b[0], aux[c, X_FT], y[i, VU])
-                wheel_start[c, 0], wheel_start[c, 1] = wheel[c, 0], wheel[c, 1]
-                code_start[c] = code_now[c]
-                branches_start[c] = _branches(veh[i], kinked, y[i], road_z[c],
-                                              speed[i] * road_slope[c])  # fmt: skip
-                a_w = filter_step(wk_blocks, wk_b, wk_c, wk_d, wk_state[i], aux[c, X_AS])
-                _accumulate(stats[i], veh[i], aux[c], a_w, h)
-                if record:
-                    _record(trace[i, step], t_start, road_z[c], y[i], aux[c], a_w)
-                fine[c] = _substeps(veh[i], kinked, y[i], aux[c], road_z[c],
-                                    speed[i] * road_slope[c], h, speed[i] / spacing)  # fmt: skip
-                if inductive:
-                    etd_coefficients(aux[c, X_DECAY], h / fine[c], etd[c])
-            # cars without sub-steps: the remaining stages, interleaved
-            for st in range(1, stages):
-                for c in range(count):
-                    i = first + c
-                    if status[i] != 0 or fine[c] != 1:
-                        continue
-                    code = _stage(i, c, st, h, t0[i] + step * h, y, y_stage, k, aux_dummy[c],
-                                  veh, kind, ap, road, spacing, distance0, speed, rk_a, rk_c,
-                                  command, road_z, road_slope, etd, history)  # fmt: skip
-                    code_now[c] = max(code_now[c], code)
-                    _wheel_add(wheel[c], rk_b[st], aux_dummy[c, X_FT], y_stage[c, VU])
+                iw[I_RUN, c] = 1 if status[i] == 0 else 0  # a failed car stays frozen
+                if iw[I_RUN, c] == 0:
+                    continue
+                for j in range(N_STATE):
+                    w[R_YSTART + j, c] = w[R_Y + j, c]
+                _stage_zero(w, c, i, h, t0[i] + step * h, road, spacing, distance0, speed, rk_c)
+            _rhs(w, iw, 0, count, I_RUN, R_K, R_AUX, veh, first, kind, ap, command)
             for c in range(count):
                 i = first + c
-                if status[i] != 0:
+                if iw[I_RUN, c] == 0:
                     continue
-                if fine[c] == 1:
-                    finite = _combine(i, c, h, y, k, rk_b, ap, etd)
-                    compression_end = veh[i, V_DELTA0] + road_z[c] - y[i, ZU]
-                    _book_road_work(y[i], y_start[c], veh[i], k[c], rk_b, h,
-                                    compression_start[c], compression_end, wheel[c])  # fmt: skip
-                    if finite and branches_start[c] != _branches(
-                        veh[i], kinked, y[i], road_z[c], speed[i] * road_slope[c]
-                    ):  # a kink crossed unforeseen: redo the step in fine sub-steps
-                        for j in range(n_state):
-                            y[i, j] = y_start[c, j]
-                        wheel[c, 0], wheel[c, 1] = wheel_start[c, 0], wheel_start[c, 1]
-                        code_now[c] = code_start[c]
-                        fine[c] = KINK_SUBSTEPS
+                iw[I_CODE, c] = int(w[R_TMP + T_STATUS, c])
+                z_road, zd_road = w[R_ROAD, c], w[R_ROAD + 1, c]
+                w[R_COMP0, c] = veh[i, V_DELTA0] + z_road - w[R_Y + ZU, c]
+                _wheel_start(w, c, rk_b[0], w[R_AUX + X_FT, c], w[R_Y + VU, c])
+                w[R_WSTART, c], w[R_WSTART + 1, c] = w[R_WHEEL, c], w[R_WHEEL + 1, c]
+                iw[I_CODE_START, c] = iw[I_CODE, c]
+                iw[I_BRANCHES, c] = _branches(veh, i, kinked, w, c, z_road, zd_road)
+                a_w = filter_step(wk_blocks, wk_b, wk_c, wk_d, wk_state[i], w[R_AUX + X_AS, c])
+                _accumulate(stats, i, veh, w, c, a_w, h)
+                if record:
+                    _record(trace[i, step], t0[i] + step * h, w, c, a_w)
+                fine = _substeps(veh, i, kinked, w, c, R_AUX, z_road, zd_road, h,
+                                 speed[i] / spacing)  # fmt: skip
+                iw[I_FINE, c] = fine
+                iw[I_FAST, c] = 1 if fine == 1 else 0
+                if inductive:
+                    etd_coefficients(w[R_AUX + X_DECAY, c], h / fine, w[R_ETD:], c)
+            # cars without sub-steps: the remaining stages, pass by pass over the chunk
+            for st in range(1, stages):
+                for c in range(count):
+                    if iw[I_FAST, c] != 0:
+                        i = first + c
+                        _stage_state(w, c, i, st, h, t0[i] + step * h, road, spacing, distance0,
+                                     speed, rk_a, rk_c)  # fmt: skip
+                _rhs(w, iw, 0, count, I_FAST, R_K + st * N_STATE, R_AUXD, veh, first, kind, ap,
+                     command)  # fmt: skip
+                for c in range(count):
+                    if iw[I_FAST, c] != 0:
+                        iw[I_CODE, c] = max(iw[I_CODE, c], int(w[R_TMP + T_STATUS, c]))
+                        _wheel_add(w, c, rk_b[st], w[R_AUXD + X_FT, c], w[R_YST + VU, c])
+            for c in range(count):
+                i = first + c
+                if iw[I_RUN, c] == 0:
+                    continue
+                iw[I_FAST, c] = 0
+                if iw[I_FINE, c] == 1:
+                    finite = _combine(w, c, h, rk_b, ap)
+                    z_road, zd_road = w[R_ROAD, c], w[R_ROAD + 1, c]
+                    compression_end = veh[i, V_DELTA0] + z_road - w[R_Y + ZU, c]
+                    _book_road_work(w, c, R_YSTART, veh, i, rk_b, h, w[R_COMP0, c],
+                                    compression_end)  # fmt: skip
+                    if finite and iw[I_BRANCHES, c] != _branches(veh, i, kinked, w, c, z_road,
+                                                                 zd_road):  # fmt: skip
+                        # a kink crossed unforeseen: redo the step in fine sub-steps
+                        for j in range(N_STATE):
+                            w[R_Y + j, c] = w[R_YSTART + j, c]
+                        w[R_WHEEL, c], w[R_WHEEL + 1, c] = w[R_WSTART, c], w[R_WSTART + 1, c]
+                        iw[I_CODE, c] = iw[I_CODE_START, c]
+                        iw[I_FINE, c] = KINK_SUBSTEPS
                         stats[i, S_FINE_STEPS] += 1
                         if inductive:
-                            etd_coefficients(aux[c, X_DECAY], h / fine[c], etd[c])
-                if fine[c] != 1:  # sub-steps, one car at a time, each sized from its own start
-                    finite = True
-                    elapsed = 0.0
-                    n_left = fine[c]
-                    first_sub = True
-                    redo = False
-                    decay_sub = aux[c, X_DECAY]  # the armature's decay at the sub-step's start
-                    while True:
-                        h_fine = max((h - elapsed) / n_left, h / MAX_SUBSTEPS)
-                        last = n_left == 1 or h_fine >= h - elapsed
-                        if last:
-                            h_fine = h - elapsed
-                        if inductive and (redo or not first_sub):
-                            etd_coefficients(decay_sub, h_fine, etd[c])
-                        redo = False
-                        for j in range(n_state):
-                            y_sub[c, j] = y[i, j]
-                        wheel_sub0, wheel_sub1, code_sub = wheel[c, 0], wheel[c, 1], code_now[c]
-                        t_start = t0[i] + step * h + elapsed
-                        for st in range(1, stages):
-                            code = _stage(i, c, st, h_fine, t_start, y, y_stage, k,
-                                          aux_dummy[c], veh, kind, ap, road, spacing, distance0,
-                                          speed, rk_a, rk_c, command, road_z, road_slope, etd,
-                                          history)  # fmt: skip
-                            code_now[c] = max(code_now[c], code)
-                            _wheel_add(wheel[c], rk_b[st], aux_dummy[c, X_FT], y_stage[c, VU])
-                        ok = _combine(i, c, h_fine, y, k, rk_b, ap, etd)
-                        compression_end = veh[i, V_DELTA0] + road_z[c] - y[i, ZU]
-                        _book_road_work(y[i], y_sub[c], veh[i], k[c], rk_b, h_fine,
-                                        compression_start[c], compression_end,
-                                        wheel[c])  # fmt: skip
-                        stats[i, S_FINE_STEPS] += 1
-                        if (
-                            ok
-                            and h_fine * KINK_SUBSTEPS > h * (1.0 + 1e-9)
-                            and branches_start[c]
-                            != _branches(veh[i], kinked, y[i], road_z[c], speed[i] * road_slope[c])
-                        ):
-                            # a kink crossed unforeseen: redo this sub-step, finer
-                            for j in range(n_state):
-                                y[i, j] = y_sub[c, j]
-                            wheel[c, 0], wheel[c, 1], code_now[c] = wheel_sub0, wheel_sub1, code_sub
-                            n_left = math.ceil(KINK_SUBSTEPS * (h - elapsed) / h - 1e-9)
-                            redo = True
-                            continue
-                        finite = ok and finite
-                        if last:
-                            break
-                        elapsed += h_fine
-                        first_sub = False
-                        code = _stage(i, c, 0, h, t_start + h_fine, y, y_stage, k, aux_dummy[c],
-                                      veh, kind, ap, road, spacing, distance0, speed, rk_a, rk_c,
-                                      command, road_z, road_slope, etd, history)  # fmt: skip
-                        compression_start[c] = veh[i, V_DELTA0] + road_z[c] - y[i, ZU]
-                        _wheel_start(wheel[c], rk_b[0], aux_dummy[c, X_FT], y[i, VU])
-                        branches_start[c] = _branches(veh[i], kinked, y[i], road_z[c],
-                                                      speed[i] * road_slope[c])  # fmt: skip
-                        decay_sub = aux_dummy[c, X_DECAY]
-                        code_now[c] = max(code_now[c], code)
-                        depth = _solid_depth(veh[i], aux_dummy[c, X_S])
-                        stats[i, S_SOLID_MAX] = max(stats[i, S_SOLID_MAX], depth)
-                        n_left = _substeps(veh[i], kinked, y[i], aux_dummy[c], road_z[c],
-                                           speed[i] * road_slope[c], h - elapsed,
-                                           speed[i] / spacing)  # fmt: skip
-                    stats[i, S_FINE_STEPS] -= 1  # count the sub-steps beyond one
+                            etd_coefficients(w[R_AUX + X_DECAY, c], h / KINK_SUBSTEPS,
+                                             w[R_ETD:], c)  # fmt: skip
+                if iw[I_FINE, c] != 1:
+                    finite = _substep_car(w, iw, c, i, step, h, veh, kind, ap, road, spacing,
+                                          distance0, speed, t0, rk_a, rk_b, rk_c, stats,
+                                          command, first, inductive, kinked)  # fmt: skip
                 if not finite:
-                    code_now[c] = FAILURE_NONFINITE
-                if code_now[c] != 0:  # keep the last valid state; stop this car here
-                    status[i] = code_now[c]
-                    for j in range(n_state):
-                        y[i, j] = y_start[c, j]
+                    iw[I_CODE, c] = FAILURE_NONFINITE
+                if iw[I_CODE, c] != 0:  # keep the last valid state; stop this car here
+                    status[i] = iw[I_CODE, c]
+                    for j in range(N_STATE):
+                        w[R_Y + j, c] = w[R_YSTART + j, c]
                 else:
-                    done[c] += 1
+                    iw[I_DONE, c] += 1
+        # the sensors at the interval's end, the battery, the state and the cars' clocks
         for c in range(count):
             i = first + c
-            t_end = t0[i] + done[c] * h
-            z_r, slope = road_sample(road[i], spacing, distance0[i] + speed[i] * t_end)
-            car_rhs(y[i], veh[i], kind, ap, command[i], z_r, speed[i] * slope, k[c, 0], aux[c])
+            t_end = t0[i] + iw[I_DONE, c] * h
+            _road_into(w, c, road, i, spacing, distance0[i] + speed[i] * t_end, speed[i])
+        rhs_slots(w, 0, count, iw, -1, R_Y, R_K, R_AUX, R_ROAD, R_TMP, veh, first, kind, ap,
+                  command)  # fmt: skip
+        for c in range(count):
+            i = first + c
             for j in range(N_AUX):
-                sensors[i, j] = aux[c, j]
-            sensors[i, N_AUX] = z_r
+                sensors[i, j] = w[R_AUX + j, c]
+            sensors[i, N_AUX] = w[R_ROAD, c]
             # battery (B_SOC, B_STORED, B_CURTAILED); parameters (efficiency, capacity J)
-            delivered = battery_params[0] * (y[i, E_HARVESTED] - harvested_before[c])
+            delivered = battery_params[0] * (w[R_Y + E_HARVESTED, c] - w[R_HARV0, c])
             stored = min(delivered, (1.0 - battery[i, B_SOC]) * battery_params[1])
             stored = max(stored, -battery[i, B_SOC] * battery_params[1])  # empty: no more
             battery[i, B_SOC] += stored / battery_params[1]
             battery[i, B_STORED] += stored
             battery[i, B_CURTAILED] += delivered - stored
-            t0[i] = t_end  # the car's clock: a failed car's stops at its last valid state
+            for j in range(N_STATE):
+                y[i, j] = w[R_Y + j, c]
+            t0[i] = t0[i] + iw[I_DONE, c] * h  # a failed car's clock stops at its last state
     worst = 0
     for i in range(n_cars):
         worst = max(worst, status[i])
     return worst
 
 
-@numba.njit(inline="always", **_JIT)
-def _accumulate(stats, veh, aux, a_w, h):
-    """Ride statistics of one physics sample (rectangle rule over the samples)."""
-    s = aux[X_S]
-    stats[S_TIME] += h
-    stats[S_AW2] += a_w * a_w * h
-    stats[S_AW4] += a_w * a_w * a_w * a_w * h
-    stats[S_AWMAX] = max(stats[S_AWMAX], abs(a_w))
-    stats[S_AS2] += aux[X_AS] * aux[X_AS] * h
-    stats[S_S2] += s * s * h
-    stats[S_SMAX] = max(stats[S_SMAX], abs(s))
-    dynamic = aux[X_FT] - _static_load(veh)
-    stats[S_DF2] += dynamic * dynamic * h
-    if aux[X_FT] <= 0.0:
-        stats[S_LIFTOFF] += h
-    in_bump = 1.0 if s < -veh[V_BUMP] else 0.0
-    in_rebound = 1.0 if s > veh[V_REBOUND] else 0.0
-    stats[S_BUMP_HITS] += max(in_bump - stats[S_IN_BUMP], 0.0)
-    stats[S_REBOUND_HITS] += max(in_rebound - stats[S_IN_REBOUND], 0.0)
-    stats[S_IN_BUMP] = in_bump
-    stats[S_IN_REBOUND] = in_rebound
-    stats[S_SOLID_MAX] = max(stats[S_SOLID_MAX], _solid_depth(veh, s))
+@numba.njit(**_JIT)
+def _substep_car(w, iw, c, i, step, h, veh, kind, ap, road, spacing, distance0, speed, t0,
+                 rk_a, rk_b, rk_c, stats, command, first, inductive, kinked):  # fmt: skip
+    """Car i's (slot c's) physics step in ``iw[I_FINE, c]`` sub-steps from its stage 0, each
+    sized from its own start; a kink crossed unforeseen redoes the sub-step finer. Returns
+    whether the state stayed finite."""
+    stages = rk_b.shape[0]
+    finite = True
+    elapsed = 0.0
+    n_left = iw[I_FINE, c]
+    first_sub = True
+    redo = False
+    decay_sub = w[R_AUX + X_DECAY, c]  # the armature's decay at the sub-step's start
+    while True:
+        h_fine = max((h - elapsed) / n_left, h / MAX_SUBSTEPS)
+        last = n_left == 1 or h_fine >= h - elapsed
+        if last:
+            h_fine = h - elapsed
+        if inductive and (redo or not first_sub):
+            etd_coefficients(decay_sub, h_fine, w[R_ETD:], c)
+        redo = False
+        for j in range(N_STATE):
+            w[R_YSUB + j, c] = w[R_Y + j, c]
+        wheel_sub0, wheel_sub1, code_sub = w[R_WHEEL, c], w[R_WHEEL + 1, c], iw[I_CODE, c]
+        t_start = t0[i] + step * h + elapsed
+        for st in range(1, stages):
+            _stage_state(w, c, i, st, h_fine, t_start, road, spacing, distance0, speed, rk_a,
+                         rk_c)  # fmt: skip
+            _rhs(w, iw, c, c + 1, -1, R_K + st * N_STATE, R_AUXD, veh, first, kind, ap, command)
+            iw[I_CODE, c] = max(iw[I_CODE, c], int(w[R_TMP + T_STATUS, c]))
+            _wheel_add(w, c, rk_b[st], w[R_AUXD + X_FT, c], w[R_YST + VU, c])
+        ok = _combine(w, c, h_fine, rk_b, ap)
+        compression_end = veh[i, V_DELTA0] + w[R_ROAD, c] - w[R_Y + ZU, c]
+        _book_road_work(w, c, R_YSUB, veh, i, rk_b, h_fine, w[R_COMP0, c], compression_end)
+        stats[i, S_FINE_STEPS] += 1
+        if (
+            ok
+            and h_fine * KINK_SUBSTEPS > h * (1.0 + 1e-9)
+            and iw[I_BRANCHES, c] != _branches(veh, i, kinked, w, c, w[R_ROAD, c], w[R_ROAD + 1, c])
+        ):
+            # a kink crossed unforeseen: redo this sub-step, finer
+            for j in range(N_STATE):
+                w[R_Y + j, c] = w[R_YSUB + j, c]
+            w[R_WHEEL, c], w[R_WHEEL + 1, c], iw[I_CODE, c] = wheel_sub0, wheel_sub1, code_sub
+            n_left = math.ceil(KINK_SUBSTEPS * (h - elapsed) / h - 1e-9)
+            redo = True
+            continue
+        finite = ok and finite
+        if last:
+            break
+        elapsed += h_fine
+        first_sub = False
+        _stage_zero(w, c, i, h, t_start + h_fine, road, spacing, distance0, speed, rk_c)
+        _rhs(w, iw, c, c + 1, -1, R_K, R_AUXD, veh, first, kind, ap, command)
+        z_road, zd_road = w[R_ROAD, c], w[R_ROAD + 1, c]
+        w[R_COMP0, c] = veh[i, V_DELTA0] + z_road - w[R_Y + ZU, c]
+        _wheel_start(w, c, rk_b[0], w[R_AUXD + X_FT, c], w[R_Y + VU, c])
+        iw[I_BRANCHES, c] = _branches(veh, i, kinked, w, c, z_road, zd_road)
+        decay_sub = w[R_AUXD + X_DECAY, c]
+        iw[I_CODE, c] = max(iw[I_CODE, c], int(w[R_TMP + T_STATUS, c]))
+        depth = _solid_depth(veh, i, w[R_AUXD + X_S, c])
+        stats[i, S_SOLID_MAX] = max(stats[i, S_SOLID_MAX], depth)
+        n_left = _substeps(veh, i, kinked, w, c, R_AUXD, z_road, zd_road, h - elapsed,
+                           speed[i] / spacing)  # fmt: skip
+    stats[i, S_FINE_STEPS] -= 1  # count the sub-steps beyond one
+    return finite
 
 
 @numba.njit(inline="always", **_JIT)
-def _record(row, t, z_r, y, aux, a_w):
+def _accumulate(stats, i, veh, w, c, a_w, h):
+    """Ride statistics of one physics sample of car i (slot c; rectangle rule)."""
+    s = w[R_AUX + X_S, c]
+    a_s = w[R_AUX + X_AS, c]
+    f_t = w[R_AUX + X_FT, c]
+    stats[i, S_TIME] += h
+    stats[i, S_AW2] += a_w * a_w * h
+    stats[i, S_AW4] += a_w * a_w * a_w * a_w * h
+    stats[i, S_AWMAX] = max(stats[i, S_AWMAX], abs(a_w))
+    stats[i, S_AS2] += a_s * a_s * h
+    stats[i, S_S2] += s * s * h
+    stats[i, S_SMAX] = max(stats[i, S_SMAX], abs(s))
+    dynamic = f_t - _static_load(veh, i)
+    stats[i, S_DF2] += dynamic * dynamic * h
+    if f_t <= 0.0:
+        stats[i, S_LIFTOFF] += h
+    in_bump = 1.0 if s < -veh[i, V_BUMP] else 0.0
+    in_rebound = 1.0 if s > veh[i, V_REBOUND] else 0.0
+    stats[i, S_BUMP_HITS] += max(in_bump - stats[i, S_IN_BUMP], 0.0)
+    stats[i, S_REBOUND_HITS] += max(in_rebound - stats[i, S_IN_REBOUND], 0.0)
+    stats[i, S_IN_BUMP] = in_bump
+    stats[i, S_IN_REBOUND] = in_rebound
+    stats[i, S_SOLID_MAX] = max(stats[i, S_SOLID_MAX], _solid_depth(veh, i, s))
+
+
+@numba.njit(inline="always", **_JIT)
+def _record(row, t, w, c, a_w):
     row[0] = t
-    row[1] = z_r
-    row[2] = y[ZS]
-    row[3] = y[ZU]
-    row[4] = aux[X_S]
-    row[5] = aux[X_AS]
+    row[1] = w[R_ROAD, c]
+    row[2] = w[R_Y + ZS, c]
+    row[3] = w[R_Y + ZU, c]
+    row[4] = w[R_AUX + X_S, c]
+    row[5] = w[R_AUX + X_AS, c]
     row[6] = a_w
-    row[7] = aux[X_FT]
-    row[8] = aux[X_PHARV]
-    row[9] = aux[X_STROKE]
+    row[7] = w[R_AUX + X_FT, c]
+    row[8] = w[R_AUX + X_PHARV, c]
+    row[9] = w[R_AUX + X_STROKE, c]
 
 
 def _renamed(function, name):
@@ -629,7 +723,7 @@ advance_parallel = numba.njit(parallel=True, **_JIT)(
     _renamed(_advance_cars, "_advance_cars_parallel")
 )
 #: From this many cars on, the batch is advanced on all cores.
-PARALLEL_MIN_CARS = 32
+PARALLEL_MIN_CARS = 16
 
 
 @numba.njit(**_JIT)
