@@ -23,6 +23,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Annotated, Literal
 
+import numba
 import numpy as np
 from numpy.typing import ArrayLike
 from pydantic import Field, model_validator
@@ -112,7 +113,7 @@ RSA_KIND = 2  # kernel kind code (the passive dampers' are in .damper)
 N_RSA_PARAMETERS = 29
 
 
-@formula
+@numba.njit(inline="always", cache=True, error_model="numpy")
 def rsa_port(ap, load, x, xd, current, smooth):
     """The RSA at stroke x (m, inside the mechanism), stroke rate xd (m/s), load (ohm) and
     armature current state (A, used only with inductance) and the smoothed sign of the

@@ -30,6 +30,20 @@ from .absorber import (
     rsa_port,
     smoothed_sign,
 )
+from .chunk import (
+    N_ROWS,
+    N_TEMPORARIES,
+    R_AUXD,
+    R_CMD,
+    R_DY,
+    R_ROAD,
+    R_TMP,
+    R_VEH,
+    R_YST,
+    STRIDE,
+    parameter_tuple,
+    rows,
+)
 from .converter import converter_power_split
 from .damper import HYDRAULIC_KIND, LINEAR_KIND, digressive_damper_force, linear_damper_force
 from .layout import (
@@ -68,6 +82,7 @@ from .layout import (
 )
 from .mechanism import arm_transmission
 from .quarter_car import (
+    N_VEHICLE,
     V_BUMP,
     V_CM,
     V_CRAMP,
@@ -173,143 +188,150 @@ def _generalized(mounted, m_s, m_u, g, f_spring, f_stop, f_tyre, f_mount, f_whee
     return -m_s * g + f_spring + f_wheel + f_stop, q_u
 
 
-#: rows of the right-hand side's temporaries in a chunk's work array (:func:`rhs_slots`): the
-#: stroke, the status code, and the port's outputs in :func:`port`'s order (the mesh's last)
+#: rows of the right-hand side's temporaries in a chunk's work array (from ``chunk.R_TMP``):
+#: the stroke, the status code, the port's outputs in :func:`port`'s order (the mesh's last),
+#: the stroke rate and its smoothed sign
 (T_X, T_STATUS, T_INERTANCE, T_FORCE, T_DAMPER, T_ELECTRICAL, T_COPPER, T_THRESHOLD,
  T_FRICTION, T_CURRENT, T_FORCING, T_DECAY, T_ROTOR, T_DAMPING, T_D_INERTANCE, T_D_FORCE,
- T_TT_ACCEL, T_TT_REST, T_PER_TORQUE, T_XD, T_SMOOTH) = range(21)  # fmt: skip
-N_RHS_TEMPORARIES = 21
+ T_TT_ACCEL, T_TT_REST, T_PER_TORQUE, T_XD, T_SMOOTH) = range(N_TEMPORARIES)  # fmt: skip
 
 
 @numba.njit(**_JIT)
-def rhs_slots(w, lo, hi, mask, mask_row, r_y, r_dy, r_aux, r_road, r_tmp, veh, first, kind, ap,
-              command):  # fmt: skip
-    """Time derivative of the cars in slots lo..hi-1 of a chunk (car ``first + slot``; with
-    ``mask_row`` >= 0 only the slots where ``mask[mask_row, slot]`` is set): a work array
-    ``w`` holds each quantity as a row over the chunk's cars (struct of arrays) with the
-    states from row ``r_y`` (layout ``ZS``..), the derivatives written from ``r_dy``, the
-    auxiliary outputs (``X_*``) from ``r_aux``, the road's elevation (m) and rate (m/s) in
-    rows ``r_road`` and ``r_road + 1``, and the temporaries (``T_*``) from ``r_tmp``; the
-    status code (0 ok, 1 the absorber stroke left the mechanism's stroke and was held inside
-    it) in row ``r_tmp + T_STATUS``. Passes over the cars (the absorber's stroke, the
-    smoothed sign's tanh, the absorber port, then the car), each short enough for the
-    processor to overlap several cars' arithmetic, which one long pass per car does not
-    allow (their chains of divisions, roots and the libm call)."""
-    for c in range(lo, hi):
-        if mask_row >= 0 and mask[mask_row, c] == 0:
-            continue
-        i = first + c
-        mr = veh[i, V_MR]
-        if veh[i, V_KM] > 0.0:  # the absorber between the mount's node and the wheel
-            s_abs = w[r_y + ZN, c] - w[r_y + ZU, c]
-            sd_abs = w[r_y + VN, c] - w[r_y + VU, c]
-        else:
-            s_abs = w[r_y + ZS, c] - w[r_y + ZU, c]
-            sd_abs = w[r_y + VS, c] - w[r_y + VU, c]
-        x, status = clamp_stroke(kind, ap, veh[i, V_X0] + mr * s_abs)
-        w[r_tmp + T_X, c] = x
-        w[r_tmp + T_STATUS, c] = status
-        w[r_tmp + T_XD, c] = mr * sd_abs
+def rhs_slots(w, lo, hi, kind, ap):
+    """Time derivative of the cars in slots lo..hi-1 of a chunk's work array ``w``
+    (:mod:`.chunk`): from their stage states (rows ``R_YST``, layout ``ZS``..), road
+    (``R_ROAD``), vehicles (``R_VEH``) and commands (``R_CMD``), the derivatives into
+    ``R_DY``, the auxiliary outputs (``X_*``) into ``R_AUXD`` and the status code (0 ok, 1
+    the absorber stroke left the mechanism's stroke and was held inside it) into
+    ``R_TMP + T_STATUS``. Passes over the cars (the absorber's stroke, the smoothed sign's
+    tanh, the absorber port, then the car), each free of calls, so that the compiler
+    vectorizes it across the cars; every car's arithmetic is the one of a car alone."""
+    w = rows(w)
+    p = parameter_tuple(ap)
+    first, last = np.uint64(lo), np.uint64(hi)
+    for c in range(first, last):
+        mr = w[R_VEH + V_MR, c]
+        mounted = w[R_VEH + V_KM, c] > 0.0  # the absorber between the mount's node and wheel
+        upper_z = w[R_YST + ZN, c] if mounted else w[R_YST + ZS, c]
+        upper_v = w[R_YST + VN, c] if mounted else w[R_YST + VS, c]
+        s_abs = upper_z - w[R_YST + ZU, c]
+        sd_abs = upper_v - w[R_YST + VU, c]
+        x, status = clamp_stroke(kind, p, w[R_VEH + V_X0, c] + mr * s_abs)
+        w[R_TMP + T_X, c] = x
+        w[R_TMP + T_STATUS, c] = status
+        w[R_TMP + T_XD, c] = mr * sd_abs
     if kind == RSA_KIND:
-        vs = ap[A_VS]
-        for c in range(lo, hi):
-            if mask_row < 0 or mask[mask_row, c] != 0:
-                w[r_tmp + T_SMOOTH, c] = smoothed_sign(w[r_tmp + T_XD, c], vs)
+        vs = p[A_VS]
+        for c in range(first, last):
+            w[R_TMP + T_SMOOTH, c] = smoothed_sign(w[R_TMP + T_XD, c], vs)
     else:
-        for c in range(lo, hi):
-            w[r_tmp + T_SMOOTH, c] = 0.0
-    for c in range(lo, hi):
-        if mask_row >= 0 and mask[mask_row, c] == 0:
-            continue
+        for c in range(first, last):
+            w[R_TMP + T_SMOOTH, c] = 0.0
+    for c in range(first, last):
         (inertance, f_abs, p_damper, p_electrical, p_copper, p_threshold, p_friction, current,
          forcing, decay, rotor_speed, damping,
-         mesh) = port(kind, ap, command[first + c], w[r_tmp + T_X, c], w[r_tmp + T_XD, c],
-                      w[r_y + CURRENT, c], w[r_tmp + T_SMOOTH, c])  # fmt: skip
-        w[r_tmp + T_INERTANCE, c] = inertance
-        w[r_tmp + T_FORCE, c] = f_abs
-        w[r_tmp + T_DAMPER, c] = p_damper
-        w[r_tmp + T_ELECTRICAL, c] = p_electrical
-        w[r_tmp + T_COPPER, c] = p_copper
-        w[r_tmp + T_THRESHOLD, c] = p_threshold
-        w[r_tmp + T_FRICTION, c] = p_friction
-        w[r_tmp + T_CURRENT, c] = current
-        w[r_tmp + T_FORCING, c] = forcing
-        w[r_tmp + T_DECAY, c] = decay
-        w[r_tmp + T_ROTOR, c] = rotor_speed
-        w[r_tmp + T_DAMPING, c] = damping
-        for m in range(5):
-            w[r_tmp + T_D_INERTANCE + m, c] = mesh[m]
-    for c in range(lo, hi):
-        if mask_row >= 0 and mask[mask_row, c] == 0:
-            continue
-        _car_slot(w, c, r_y, r_dy, r_aux, r_road, r_tmp, veh, first + c, kind, ap)
+         mesh) = port(kind, p, w[R_CMD, c], w[R_TMP + T_X, c], w[R_TMP + T_XD, c],
+                      w[R_YST + CURRENT, c], w[R_TMP + T_SMOOTH, c])  # fmt: skip
+        w[R_TMP + T_INERTANCE, c] = inertance
+        w[R_TMP + T_FORCE, c] = f_abs
+        w[R_TMP + T_DAMPER, c] = p_damper
+        w[R_TMP + T_ELECTRICAL, c] = p_electrical
+        w[R_TMP + T_COPPER, c] = p_copper
+        w[R_TMP + T_THRESHOLD, c] = p_threshold
+        w[R_TMP + T_FRICTION, c] = p_friction
+        w[R_TMP + T_CURRENT, c] = current
+        w[R_TMP + T_FORCING, c] = forcing
+        w[R_TMP + T_DECAY, c] = decay
+        w[R_TMP + T_ROTOR, c] = rotor_speed
+        w[R_TMP + T_DAMPING, c] = damping
+        w[R_TMP + T_D_INERTANCE, c] = mesh[0]
+        w[R_TMP + T_D_FORCE, c] = mesh[1]
+        w[R_TMP + T_TT_ACCEL, c] = mesh[2]
+        w[R_TMP + T_TT_REST, c] = mesh[3]
+        w[R_TMP + T_PER_TORQUE, c] = mesh[4]
+    for c in range(first, last):
+        _car_slot(w, c, kind, p)
 
 
 @numba.njit(inline="always", **_JIT)
-def _car_slot(w, c, r_y, r_dy, r_aux, r_road, r_tmp, veh, i, kind, ap):
-    """The car's part of :func:`rhs_slots` for slot c (car i), from the port's outputs."""
-    zs, zu, vs, vu = w[r_y + ZS, c], w[r_y + ZU, c], w[r_y + VS, c], w[r_y + VU, c]
-    zn, vn = w[r_y + ZN, c], w[r_y + VN, c]
+def _mesh_branch(sigma, mounted, mr, inertance, d_inertance, f_abs, d_force, m_up, m_s, m_u, g,
+                 f_spring, f_stop, f_tyre, f_mount, tt_accel, tt_rest):  # fmt: skip
+    """Accelerations and transmitted torque on the mesh friction's branch σ (±1)."""
+    b = mr * mr * (inertance + sigma * d_inertance)
+    f_wheel = mr * (f_abs + sigma * d_force)
+    q_up, q_u = _generalized(mounted, m_s, m_u, g, f_spring, f_stop, f_tyre, f_mount, f_wheel)
+    a_up, a_u = _accelerations(m_up, m_u, b, q_up, q_u)
+    return b, a_up, a_u, tt_accel * mr * (a_up - a_u) + tt_rest
+
+
+@numba.njit(inline="always", **_JIT)
+def _car_slot(w, c, kind, p):
+    """The car's pass of :func:`rhs_slots` for slot c, from the port's outputs."""
+    zs, zu, vs, vu = w[R_YST + ZS, c], w[R_YST + ZU, c], w[R_YST + VS, c], w[R_YST + VU, c]
+    zn, vn = w[R_YST + ZN, c], w[R_YST + VN, c]
     s = zs - zu
     sd = vs - vu
-    mr = veh[i, V_MR]
-    mounted = veh[i, V_KM] > 0.0
-    x = w[r_tmp + T_X, c]
-    inertance, f_abs = w[r_tmp + T_INERTANCE, c], w[r_tmp + T_FORCE, c]
-    p_electrical, p_friction = w[r_tmp + T_ELECTRICAL, c], w[r_tmp + T_FRICTION, c]
-    i_port, forcing, decay = w[r_tmp + T_CURRENT, c], w[r_tmp + T_FORCING, c], w[r_tmp + T_DECAY, c]
-    d_inertance, d_force = w[r_tmp + T_D_INERTANCE, c], w[r_tmp + T_D_FORCE, c]
-    tt_accel, tt_rest = w[r_tmp + T_TT_ACCEL, c], w[r_tmp + T_TT_REST, c]
-    per_torque = w[r_tmp + T_PER_TORQUE, c]
-    z_road, zd_road = w[r_road, c], w[r_road + 1, c]
-    b = mr * mr * inertance
-    f_wheel = mr * f_abs
+    mr = w[R_VEH + V_MR, c]
+    mounted = w[R_VEH + V_KM, c] > 0.0
+    x = w[R_TMP + T_X, c]
+    inertance, f_abs = w[R_TMP + T_INERTANCE, c], w[R_TMP + T_FORCE, c]
+    p_electrical, p_friction = w[R_TMP + T_ELECTRICAL, c], w[R_TMP + T_FRICTION, c]
+    i_port, forcing, decay = w[R_TMP + T_CURRENT, c], w[R_TMP + T_FORCING, c], w[R_TMP + T_DECAY, c]
+    d_inertance, d_force = w[R_TMP + T_D_INERTANCE, c], w[R_TMP + T_D_FORCE, c]
+    tt_accel, tt_rest = w[R_TMP + T_TT_ACCEL, c], w[R_TMP + T_TT_REST, c]
+    per_torque = w[R_TMP + T_PER_TORQUE, c]
+    z_road, zd_road = w[R_ROAD, c], w[R_ROAD + 1, c]
 
-    m_s, m_u, g = veh[i, V_MS], veh[i, V_MU], veh[i, V_G]
-    bump, rebound, k1, k3 = veh[i, V_BUMP], veh[i, V_REBOUND], veh[i, V_K1], veh[i, V_K3]
-    solid, k_solid, onset = veh[i, V_SOLID], veh[i, V_KSOLID], veh[i, V_ONSET]
-    f_spring = m_s * g - veh[i, V_KS] * s
+    m_s, m_u, g = w[R_VEH + V_MS, c], w[R_VEH + V_MU, c], w[R_VEH + V_G, c]
+    bump, rebound = w[R_VEH + V_BUMP, c], w[R_VEH + V_REBOUND, c]
+    k1, k3 = w[R_VEH + V_K1, c], w[R_VEH + V_K3, c]
+    solid, k_solid, onset = w[R_VEH + V_SOLID, c], w[R_VEH + V_KSOLID, c], w[R_VEH + V_ONSET, c]
+    k_t, c_m = w[R_VEH + V_KT, c], w[R_VEH + V_CM, c]
+    f_spring = m_s * g - w[R_VEH + V_KS, c] * s
     f_stop = stop_force(
-        s, sd, bump, rebound, k1, k3, solid, k_solid, onset, veh[i, V_CSTOP], veh[i, V_CRAMP]
-    )
-    compression = veh[i, V_DELTA0] + z_road - zu
+        s, sd, bump, rebound, k1, k3, solid, k_solid, onset, w[R_VEH + V_CSTOP, c],
+        w[R_VEH + V_CRAMP, c],
+    )  # fmt: skip
+    compression = w[R_VEH + V_DELTA0, c] + z_road - zu
     compression_rate = zd_road - vu
-    f_tyre = tyre_force(compression, compression_rate, veh[i, V_KT], veh[i, V_CT])
+    f_tyre = tyre_force(compression, compression_rate, k_t, w[R_VEH + V_CT, c])
 
     # the absorber's body-side end: the body, or the mount's node (whose weight its preloaded
     # mount carries: f_mount is the rest of the mount's force on the node)
-    m_up = veh[i, V_MN] if mounted else m_s
+    m_up = w[R_VEH + V_MN, c] if mounted else m_s
     e_mount = zn - zs if mounted else 0.0
     ed_mount = vn - vs if mounted else 0.0
-    f_mount = -veh[i, V_KM] * e_mount - veh[i, V_CM] * ed_mount
+    f_mount = -w[R_VEH + V_KM, c] * e_mount - c_m * ed_mount
     if d_inertance != 0.0 or d_force != 0.0:
-        # mesh friction on the transmitted torque T_t, which depends on the acceleration: try
-        # its branch σ = +1, else -1 (the force is monotone in x'': one branch is consistent)
+        # mesh friction on the transmitted torque T_t, which depends on the acceleration: its
+        # branch σ = +1 if consistent, else -1 (the force is monotone in x'': one branch is)
+        b, a_up, a_u, transmitted = _mesh_branch(
+            1.0, mounted, mr, inertance, d_inertance, f_abs, d_force, m_up, m_s, m_u, g,
+            f_spring, f_stop, f_tyre, f_mount, tt_accel, tt_rest,
+        )  # fmt: skip
         sigma = 1.0
-        for _ in range(2):
-            b = mr * mr * (inertance + sigma * d_inertance)
-            f_wheel = mr * (f_abs + sigma * d_force)
-            q_up, q_u = _generalized(mounted, m_s, m_u, g, f_spring, f_stop, f_tyre, f_mount,
-                                     f_wheel)  # fmt: skip
-            a_up, a_u = _accelerations(m_up, m_u, b, q_up, q_u)
-            transmitted = tt_accel * mr * (a_up - a_u) + tt_rest
-            if sigma * transmitted >= 0.0:
-                break
+        if not 1.0 * transmitted >= 0.0:
             sigma = -1.0
+            b, a_up, a_u, transmitted = _mesh_branch(
+                -1.0, mounted, mr, inertance, d_inertance, f_abs, d_force, m_up, m_s, m_u, g,
+                f_spring, f_stop, f_tyre, f_mount, tt_accel, tt_rest,
+            )  # fmt: skip
         p_friction += sigma * per_torque * transmitted
     else:
-        q_up, q_u = _generalized(mounted, m_s, m_u, g, f_spring, f_stop, f_tyre, f_mount, f_wheel)
+        b = mr * mr * inertance
+        q_up, q_u = _generalized(mounted, m_s, m_u, g, f_spring, f_stop, f_tyre, f_mount,
+                                 mr * f_abs)  # fmt: skip
         a_up, a_u = _accelerations(m_up, m_u, b, q_up, q_u)
     if mounted:
         a_s = (-m_s * g + f_spring + f_stop - f_mount) / (m_s - m_up)
-        w[r_dy + ZN, c] = vn
-        w[r_dy + VN, c] = a_up
-        w[r_dy + E_MOUNT, c] = veh[i, V_CM] * ed_mount * ed_mount
+        w[R_DY + ZN, c] = vn
+        w[R_DY + VN, c] = a_up
+        w[R_DY + E_MOUNT, c] = c_m * ed_mount * ed_mount
     else:
         a_s = a_up
-        w[r_dy + ZN, c] = 0.0
-        w[r_dy + VN, c] = 0.0
-        w[r_dy + E_MOUNT, c] = 0.0
+        w[R_DY + ZN, c] = 0.0
+        w[R_DY + VN, c] = 0.0
+        w[R_DY + E_MOUNT, c] = 0.0
 
     # d/dt of the stops' elastic energy, to separate their damping loss
     elastic_rate = 0.0
@@ -319,45 +341,45 @@ def _car_slot(w, c, r_y, r_dy, r_aux, r_road, r_tmp, veh, i, kind, ap):
     elif s > rebound:
         f_el, _ = stop_elastic(s - rebound, k1, k3, solid, k_solid, onset)
         elastic_rate = f_el * sd
-    tyre_elastic_rate = veh[i, V_KT] * max(compression, 0.0) * compression_rate
+    tyre_elastic_rate = k_t * max(compression, 0.0) * compression_rate
     # the converter's share of the load's power: its losses and brake (zero without one)
-    p_load = p_electrical - load_magnetic(ap, i_port, forcing, decay)
+    p_load = p_electrical - load_magnetic(p, i_port, forcing, decay)
     p_converter = p_brake = 0.0
     if kind == RSA_KIND:
         p_converter, p_brake, _ = converter_power_split(
-            p_load, i_port, ap[A_STANDBY], ap[A_RCONV], ap[A_VSWITCH], ap[A_CHARGE]
+            p_load, i_port, p[A_STANDBY], p[A_RCONV], p[A_VSWITCH], p[A_CHARGE]
         )
 
-    w[r_dy + ZS, c] = vs
-    w[r_dy + ZU, c] = vu
-    w[r_dy + VS, c] = a_s
-    w[r_dy + VU, c] = a_u
-    w[r_dy + CURRENT, c] = forcing  # the integrator adds the decay -λ i exactly
-    w[r_dy + E_ROAD, c] = f_tyre * zd_road  # the integrator uses an exact identity
-    w[r_dy + E_ROAD_ABS, c] = abs(f_tyre * zd_road)
-    w[r_dy + E_TYRE, c] = f_tyre * compression_rate - tyre_elastic_rate
-    w[r_dy + E_STOP, c] = -f_stop * sd - elastic_rate
-    w[r_dy + E_DAMPER, c] = w[r_tmp + T_DAMPER, c]
+    w[R_DY + ZS, c] = vs
+    w[R_DY + ZU, c] = vu
+    w[R_DY + VS, c] = a_s
+    w[R_DY + VU, c] = a_u
+    w[R_DY + CURRENT, c] = forcing  # the integrator adds the decay -λ i exactly
+    w[R_DY + E_ROAD, c] = f_tyre * zd_road  # the integrator uses an exact identity
+    w[R_DY + E_ROAD_ABS, c] = abs(f_tyre * zd_road)
+    w[R_DY + E_TYRE, c] = f_tyre * compression_rate - tyre_elastic_rate
+    w[R_DY + E_STOP, c] = -f_stop * sd - elastic_rate
+    w[R_DY + E_DAMPER, c] = w[R_TMP + T_DAMPER, c]
     # into the battery (or the load); the integrator subtracts the magnetic energy's change
-    w[r_dy + E_HARVESTED, c] = p_electrical - p_converter - p_brake
-    w[r_dy + E_COPPER, c] = w[r_tmp + T_COPPER, c]
-    w[r_dy + E_THRESHOLD, c] = w[r_tmp + T_THRESHOLD, c]
-    w[r_dy + E_FRICTION, c] = p_friction
-    w[r_dy + E_CONVERTER, c] = p_converter
-    w[r_dy + E_BRAKE, c] = p_brake
+    w[R_DY + E_HARVESTED, c] = p_electrical - p_converter - p_brake
+    w[R_DY + E_COPPER, c] = w[R_TMP + T_COPPER, c]
+    w[R_DY + E_THRESHOLD, c] = w[R_TMP + T_THRESHOLD, c]
+    w[R_DY + E_FRICTION, c] = p_friction
+    w[R_DY + E_CONVERTER, c] = p_converter
+    w[R_DY + E_BRAKE, c] = p_brake
 
-    w[r_aux + X_AS, c] = a_s
-    w[r_aux + X_AU, c] = a_u
-    w[r_aux + X_S, c] = s
-    w[r_aux + X_SD, c] = sd
-    w[r_aux + X_ROTOR, c] = w[r_tmp + T_ROTOR, c]
-    w[r_aux + X_FT, c] = f_tyre
-    w[r_aux + X_PHARV, c] = p_load - p_converter - p_brake
-    w[r_aux + X_STROKE, c] = x
-    w[r_aux + X_CURRENT, c] = i_port
-    w[r_aux + X_INERTANCE, c] = b
-    w[r_aux + X_DAMPING, c] = mr * mr * w[r_tmp + T_DAMPING, c]
-    w[r_aux + X_DECAY, c] = decay
+    w[R_AUXD + X_AS, c] = a_s
+    w[R_AUXD + X_AU, c] = a_u
+    w[R_AUXD + X_S, c] = s
+    w[R_AUXD + X_SD, c] = sd
+    w[R_AUXD + X_ROTOR, c] = w[R_TMP + T_ROTOR, c]
+    w[R_AUXD + X_FT, c] = f_tyre
+    w[R_AUXD + X_PHARV, c] = p_load - p_converter - p_brake
+    w[R_AUXD + X_STROKE, c] = x
+    w[R_AUXD + X_CURRENT, c] = i_port
+    w[R_AUXD + X_INERTANCE, c] = b
+    w[R_AUXD + X_DAMPING, c] = mr * mr * w[R_TMP + T_DAMPING, c]
+    w[R_AUXD + X_DECAY, c] = decay
 
 
 @numba.njit(inline="always", **_JIT)
@@ -404,25 +426,27 @@ def rhs_batch(y, veh, kind, ap, command, z_road, zd_road):
     """:func:`rhs_slots` over rows of states, compiled as in the kernel: (derivatives, aux,
     status). For checking the compiled path against independent models."""
     n, n_state = y.shape
-    r_dy = n_state
-    r_aux = r_dy + n_state
-    r_road = r_aux + N_AUX_ALL
-    r_tmp = r_road + 2
-    w = np.empty((r_tmp + N_RHS_TEMPORARIES, n))
-    for c in range(n):
-        for j in range(n_state):
-            w[j, c] = y[c, j]
-        w[r_road, c] = z_road[c]
-        w[r_road + 1, c] = zd_road[c]
-    no_mask = np.zeros((1, 1), dtype=np.int64)
-    rhs_slots(w, 0, n, no_mask, -1, 0, r_dy, r_aux, r_road, r_tmp, veh, 0, kind, ap, command)
     dy = np.empty_like(y)
     aux = np.empty((n, N_AUX_ALL))
     status = np.empty(n, dtype=np.int64)
-    for c in range(n):
-        for j in range(n_state):
-            dy[c, j] = w[r_dy + j, c]
-        for j in range(N_AUX_ALL):
-            aux[c, j] = w[r_aux + j, c]
-        status[c] = int(w[r_tmp + T_STATUS, c])
+    w = np.empty((N_ROWS, STRIDE))
+    for first in range(0, n, STRIDE):
+        count = min(STRIDE, n - first)
+        for c in range(count):
+            i = first + c
+            for j in range(n_state):
+                w[R_YST + j, c] = y[i, j]
+            for j in range(N_VEHICLE):
+                w[R_VEH + j, c] = veh[i, j]
+            w[R_CMD, c] = command[i]
+            w[R_ROAD, c] = z_road[i]
+            w[R_ROAD + 1, c] = zd_road[i]
+        rhs_slots(w, 0, count, kind, ap)
+        for c in range(count):
+            i = first + c
+            for j in range(n_state):
+                dy[i, j] = w[R_DY + j, c]
+            for j in range(N_AUX_ALL):
+                aux[i, j] = w[R_AUXD + j, c]
+            status[i] = int(w[R_TMP + T_STATUS, c])
     return dy, aux, status

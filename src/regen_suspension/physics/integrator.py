@@ -24,8 +24,41 @@ import numpy as np
 
 from ..metrics.iso2631 import filter_step
 from .absorber import A_IND, RSA_KIND
+from .chunk import (
+    I_BRANCHES,
+    I_CODE,
+    I_CODE_START,
+    I_DONE,
+    I_FAST,
+    I_FINE,
+    I_RUN,
+    N_IROWS,
+    N_ROWS,
+    N_STAGES,
+    R_ACC,
+    R_AUX,
+    R_AUXD,
+    R_CMD,
+    R_COMP0,
+    R_DY,
+    R_ETD,
+    R_HARV0,
+    R_HIST,
+    R_K0,
+    R_KI,
+    R_ROAD,
+    R_TMP,
+    R_VEH,
+    R_WHEEL,
+    R_WSTART,
+    R_Y,
+    R_YST,
+    R_YSTART,
+    R_YSUB,
+    STRIDE,
+    rows,
+)
 from .dynamics import (
-    N_RHS_TEMPORARIES,
     T_STATUS,
     mechanical_energy,
     reverses_with_kink,
@@ -71,10 +104,12 @@ from .layout import (
     X_S,
     X_SD,
     X_STROKE,
+    ZN,
     ZS,
     ZU,
 )
 from .quarter_car import (
+    N_VEHICLE,
     V_BUMP,
     V_CM,
     V_CSTOP,
@@ -126,7 +161,7 @@ KINK_SUBSTEPS = 32
 MAX_SUBSTEPS = 256
 #: cars a thread of the kernel advances together (rows of its struct of arrays): 16, or for
 #: a batch smaller than SMALL_BATCH 8, so that a small batch still spreads over the cores
-CHUNK = 16
+CHUNK = STRIDE
 SMALL_CHUNK = 8
 SMALL_BATCH = 64
 
@@ -282,8 +317,8 @@ def phi_functions(z):
 def etd_coefficients(decay, h, out, col):
     """Coefficients of Cox & Matthews' ETDRK4 (2002), the exponential method of RK4's nodes,
     for ``di/dt = N - λ i`` with decay λ (1/s, inf: open circuit) over a step h (s), into
-    column ``col`` of ``out``: out[0] = 1 (in use), out[1:] = e^z, e^{z/2}, (h/2) φ1(z/2),
-    and the weights of N1, N2 and N3, N4 with z = -λ h."""
+    column ``col`` of the rows ``out``: out[0] = 1 (in use), out[1:] = e^z, e^{z/2},
+    (h/2) φ1(z/2), and the weights of N1, N2 and N3, N4 with z = -λ h."""
     out[0, col] = 1.0
     if np.isinf(decay):
         for j in range(1, 7):
@@ -300,29 +335,8 @@ def etd_coefficients(decay, h, out, col):
     out[6, col] = h * (4.0 * p3 - p2)
 
 
-# -- a chunk's work array: each quantity a row over the chunk's cars (struct of arrays) ------
-N_STAGES = 4  # RK4
-R_Y = 0  # the state (N_STATE rows, layout ZS..)
-R_YST = R_Y + N_STATE  # the stage's state
-R_K = R_YST + N_STATE  # the stages' derivatives: row R_K + st * N_STATE + j
-R_AUX = R_K + N_STAGES * N_STATE  # stage 0's auxiliary outputs (X_*)
-R_AUXD = R_AUX + N_AUX_ALL  # the other evaluations'
-R_YSTART = R_AUXD + N_AUX_ALL  # the state at the physics step's start (restored on failure)
-R_YSUB = R_YSTART + N_STATE  # at the sub-step's start
-R_HIST = R_YSUB + N_STATE  # the stages' armature currents
-R_ETD = R_HIST + N_STAGES  # exponential-integrator coefficients (row R_ETD: in use)
-R_ROAD = R_ETD + 7  # the road's elevation (m) and rate (m/s) at the stage's time
-R_COMP0 = R_ROAD + 2  # the tyre's compression at the (sub-)step's start
-# the road's work, exactly but for the quadratures of the wheel's power (_book_road_work):
-R_WHEEL = R_COMP0 + 1  # Σ b_s F_t z_u' and Σ b_s F_t over the stages so far
-R_WSTART = R_WHEEL + 2  # their stage-0 values, restored by a redo
-R_HARV0 = R_WSTART + 2  # the harvested energy at the call's start
-R_TMP = R_HARV0 + 1  # the right-hand side's temporaries (dynamics.T_*)
-N_ROWS = R_TMP + N_RHS_TEMPORARIES
-# integer rows: running, running without sub-steps, status code, sub-steps, the force laws'
-# branches at the (sub-)step's start, the stage-0 code (kept by a redo), steps completed
-I_RUN, I_FAST, I_CODE, I_FINE, I_BRANCHES, I_CODE_START, I_DONE = range(7)
-N_IROWS = 7
+#: the state rows the right-hand side reads (the energies are only integrated)
+MECHANICAL = (ZS, ZU, VS, VU, CURRENT, ZN, VN)
 
 
 @numba.njit(inline="always", **_JIT)
@@ -341,9 +355,9 @@ def _road_into(w, c, road, i, spacing, distance, speed):
 
 @numba.njit(inline="always", **_JIT)
 def _stage_zero(w, c, i, h, t_start, road, spacing, distance0, speed, rk_c):
-    """Stage 0 of a (sub-)step of h (s) from ``t_start`` (s, the car's clock) of car i: the
-    stage state is the state; the road at the step's start."""
-    for j in range(N_STATE):
+    """Stage 0 of a (sub-)step of h (s) from ``t_start`` (s, the car's clock) of car i (slot
+    c): the stage state is the state; the road at the step's start."""
+    for j in MECHANICAL:
         w[R_YST + j, c] = w[R_Y + j, c]
     w[R_HIST, c] = w[R_Y + CURRENT, c]
     distance = distance0[i] + speed[i] * (t_start + rk_c[0] * h)
@@ -351,16 +365,21 @@ def _stage_zero(w, c, i, h, t_start, road, spacing, distance0, speed, rk_c):
 
 
 @numba.njit(inline="always", **_JIT)
-def _stage_state(w, c, i, st, h, t_start, road, spacing, distance0, speed, rk_a, rk_c):
-    """The state of stage ``st`` > 0 of car i (slot c) for a step of h (s) from ``t_start``,
-    and the road at its time (RK4's middle stages share one)."""
+def _stage_state(w, c, st, h, rk_a):
+    """The state of stage ``st`` > 0 of slot c for a step of h (s): from stage 0's
+    derivatives (``R_K0``) for stage 1, from the previous stage's (``R_DY``) after."""
     step_a = h * rk_a[st]
-    k_prev = R_K + (st - 1) * N_STATE
-    for j in range(N_STATE):
+    k_prev = R_K0 if st == 1 else R_DY
+    for j in MECHANICAL:
         w[R_YST + j, c] = w[R_Y + j, c] + step_a * w[k_prev + j, c]
     if w[R_ETD, c] != 0.0:
         w[R_YST + CURRENT, c] = _etd_stage(w, c, st)
     w[R_HIST + st, c] = w[R_YST + CURRENT, c]
+
+
+@numba.njit(inline="always", **_JIT)
+def _stage_road(w, c, i, st, h, t_start, road, spacing, distance0, speed, rk_c):
+    """The road under car i (slot c) at stage ``st`` > 0 (RK4's middle stages share one)."""
     if rk_c[st] != rk_c[st - 1]:
         distance = distance0[i] + speed[i] * (t_start + rk_c[st] * h)
         _road_into(w, c, road, i, spacing, distance, speed[i])
@@ -371,33 +390,53 @@ def _etd_stage(w, c, st):
     """The current at stage ``st`` > 0 (A) of slot c by ETDRK4."""
     i_n = w[R_Y + CURRENT, c]
     if st == 1:
-        return w[R_ETD + 2, c] * i_n + w[R_ETD + 3, c] * w[R_K + CURRENT, c]
+        return w[R_ETD + 2, c] * i_n + w[R_ETD + 3, c] * w[R_KI, c]
     if st == 2:
-        return w[R_ETD + 2, c] * i_n + w[R_ETD + 3, c] * w[R_K + N_STATE + CURRENT, c]
-    n3 = 2.0 * w[R_K + 2 * N_STATE + CURRENT, c] - w[R_K + CURRENT, c]
+        return w[R_ETD + 2, c] * i_n + w[R_ETD + 3, c] * w[R_KI + 1, c]
+    n3 = 2.0 * w[R_KI + 2, c] - w[R_KI, c]
     return w[R_ETD + 2, c] * w[R_HIST + 1, c] + w[R_ETD + 3, c] * n3
 
 
 @numba.njit(inline="always", **_JIT)
-def _etd_final(w, c, i_n):
-    n1, n2 = w[R_K + CURRENT, c], w[R_K + N_STATE + CURRENT, c]
-    n3, n4 = w[R_K + 2 * N_STATE + CURRENT, c], w[R_K + 3 * N_STATE + CURRENT, c]
-    n2n3 = n2 + n3
-    return (w[R_ETD + 1, c] * i_n + w[R_ETD + 4, c] * n1 + 2.0 * w[R_ETD + 5, c] * n2n3
-            + w[R_ETD + 6, c] * n4)  # fmt: skip
+def _start_sums(w, c, weight):
+    """Stage 0's derivatives (``R_DY``) kept, and the stage sums started with them."""
+    for j in range(N_STATE):
+        w[R_K0 + j, c] = w[R_DY + j, c]
+        w[R_ACC + j, c] = 0.0 + weight * w[R_DY + j, c]
+    w[R_KI, c] = w[R_DY + CURRENT, c]
 
 
 @numba.njit(inline="always", **_JIT)
-def _combine(w, c, h, rk_b, ap):
-    """Complete slot c's step of h (s); False if the state is no longer finite."""
-    stages = rk_b.shape[0]
+def _restart_sums(w, c, weight):
+    """The stage sums started again from stage 0's derivatives (a redone sub-step)."""
+    for j in range(N_STATE):
+        w[R_ACC + j, c] = 0.0 + weight * w[R_K0 + j, c]
+    w[R_KI, c] = w[R_K0 + CURRENT, c]
+
+
+@numba.njit(inline="always", **_JIT)
+def _add_stage(w, c, st, weight):
+    """Stage ``st``'s derivatives (``R_DY``) into the stage sums, in the stages' order."""
+    for j in range(N_STATE):
+        w[R_ACC + j, c] += weight * w[R_DY + j, c]
+    w[R_KI + st, c] = w[R_DY + CURRENT, c]
+
+
+@numba.njit(inline="always", **_JIT)
+def _etd_final(w, c, i_n):
+    n2n3 = w[R_KI + 1, c] + w[R_KI + 2, c]
+    return (w[R_ETD + 1, c] * i_n + w[R_ETD + 4, c] * w[R_KI, c] + 2.0 * w[R_ETD + 5, c] * n2n3
+            + w[R_ETD + 6, c] * w[R_KI + 3, c])  # fmt: skip
+
+
+@numba.njit(inline="always", **_JIT)
+def _combine(w, c, h, ap):
+    """Complete slot c's step of h (s) from the stage sums; False if the state is no longer
+    finite."""
     i_old = w[R_Y + CURRENT, c]
     total = 0.0  # a NaN or infinity anywhere makes the sum non-finite: one test, not 14
     for j in range(N_STATE):
-        acc = 0.0
-        for st in range(stages):
-            acc += rk_b[st] * w[R_K + st * N_STATE + j, c]
-        w[R_Y + j, c] += h * acc
+        w[R_Y + j, c] += h * w[R_ACC + j, c]
         total += w[R_Y + j, c]
     if w[R_ETD, c] != 0.0:
         i_new = _etd_final(w, c, i_old)
@@ -409,25 +448,23 @@ def _combine(w, c, h, rk_b, ap):
 
 
 @numba.njit(inline="always", **_JIT)
-def _book_road_work(w, c, r_from, veh, i, rk_b, h, compression_start, compression_end):
+def _book_road_work(w, c, r_from, veh, i, h, compression_start, compression_end):
     """Book the road's work on car i (slot c) over a (sub-)step of h (s) into its E_ROAD,
     from its value at the start (state rows ``r_from``), by the identity F z_r' = (F δ' -
     k_t δ⁺ δ') + d/dt(k_t δ⁺² / 2) + F z_u' (δ the tyre's compression, δ⁺ = max(δ, 0), F the
     tyre force, z_r' = δ' + z_u'): the tyre's elastic energy change exactly, the quadratures
-    of its damping loss (the ledger's own) and of the power F z_u' into the wheel (row
-    R_WHEEL, Σ b_s F_s z_u's). The plain quadrature of F z_r' errs where the road is rough:
-    its terms are each many times their sum (the static load times road velocities of metres
-    per second), and the road's rate carries its sample-scale content (5 % of one 1 ms step's
-    work on class H at 10 m/s, the state right to 1e-7). Where the force is zero at every
-    stage (row R_WHEEL + 1, Σ b_s F_s, is 0: airborne, or compressed but pulled to zero by
-    the tyre's damping) the road does no work and the tyre's loss is the release of its
-    elastic energy, both exactly."""
+    of its damping loss (the ledger's own, its stage sum) and of the power F z_u' into the
+    wheel (row R_WHEEL, Σ b_s F_s z_u's). The plain quadrature of F z_r' errs where the road
+    is rough: its terms are each many times their sum (the static load times road velocities
+    of metres per second), and the road's rate carries its sample-scale content (5 % of one
+    1 ms step's work on class H at 10 m/s, the state right to 1e-7). Where the force is zero
+    at every stage (row R_WHEEL + 1, Σ b_s F_s, is 0: airborne, or compressed but pulled to
+    zero by the tyre's damping) the road does no work and the tyre's loss is the release of
+    its elastic energy, both exactly."""
     d0, d1 = max(compression_start, 0.0), max(compression_end, 0.0)
     elastic = 0.5 * veh[i, V_KT] * (d1 * d1 - d0 * d0)
     if w[R_WHEEL + 1, c] > 0.0:
-        tyre_loss = 0.0
-        for st in range(rk_b.shape[0]):
-            tyre_loss += rk_b[st] * w[R_K + st * N_STATE + E_TYRE, c]
+        tyre_loss = w[R_ACC + E_TYRE, c]
         w[R_Y + E_ROAD, c] = w[r_from + E_ROAD, c] + (elastic + h * (tyre_loss + w[R_WHEEL, c]))
     else:
         w[R_Y + E_ROAD, c] = w[r_from + E_ROAD, c]
@@ -459,22 +496,16 @@ def _solid_depth(veh, i, s):
     return max(-veh[i, V_BUMP] - s, s - veh[i, V_REBOUND]) - veh[i, V_SOLID]
 
 
-@numba.njit(inline="always", **_JIT)
-def _rhs(w, iw, lo, hi, mask_row, r_dy, r_aux, veh, first, kind, ap, command):
-    """The right-hand side at the stage states of slots lo..hi-1 (masked by ``mask_row``)."""
-    rhs_slots(w, lo, hi, iw, mask_row, R_YST, r_dy, r_aux, R_ROAD, R_TMP, veh, first, kind, ap,
-              command)  # fmt: skip
-
-
 def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a, rk_b, rk_c,
                   wk_blocks, wk_b, wk_c, wk_d, wk_state, stats, battery, battery_params, status,
                   sensors, command, n_sub, trace, record):  # fmt: skip
     """Advance every running car by ``n_sub`` physics steps. Cars are taken in chunks, the
     chunks in parallel in the batched variant. A chunk's quantities are rows over its cars
-    (struct of arrays), and each stage of the cars that need no sub-steps is evaluated pass
-    by pass over all of them, so that the processor overlaps their arithmetic; a car that
-    needs sub-steps takes them alone. Every car's arithmetic is the same, in the same order,
-    whatever its chunk, its neighbours or the thread."""
+    (:mod:`.chunk`), and each stage is evaluated pass by pass over all its cars (those that
+    take sub-steps or failed too: what they compute there is discarded), so that the
+    processor overlaps their arithmetic and vectorizes it; a car that needs sub-steps then
+    takes them alone. Every car's arithmetic is the same, in the same order, whatever its
+    chunk, its neighbours or the thread."""
     n_cars = y.shape[0]
     stages = rk_b.shape[0]
     inductive = kind == RSA_KIND and ap[A_IND] > 0.0
@@ -484,12 +515,19 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
     for chunk in numba.prange(n_chunks):
         first = chunk * width
         count = min(first + width, n_cars) - first
-        w = np.empty((N_ROWS, width))
-        iw = np.zeros((N_IROWS, width), dtype=np.int64)
+        w = rows(np.empty(N_ROWS * STRIDE))
+        iw = np.zeros((N_IROWS, STRIDE), dtype=np.int64)
         for c in range(count):
             i = first + c
             for j in range(N_STATE):
                 w[R_Y + j, c] = y[i, j]
+                w[R_YST + j, c] = y[i, j]  # a failed car's passes run on its frozen state
+            for j in range(N_VEHICLE):
+                w[R_VEH + j, c] = veh[i, j]
+            for j in range(N_STATE):  # read by the passes before a failed car's stage 0
+                w[R_K0 + j, c] = 0.0
+                w[R_DY + j, c] = 0.0
+            w[R_CMD, c] = command[i]
             w[R_HARV0, c] = y[i, E_HARVESTED]
             w[R_ETD, c] = 0.0
             for st in range(N_STAGES):
@@ -499,16 +537,19 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
             for c in range(count):
                 i = first + c
                 iw[I_RUN, c] = 1 if status[i] == 0 else 0  # a failed car stays frozen
-                if iw[I_RUN, c] == 0:
-                    continue
-                for j in range(N_STATE):
-                    w[R_YSTART + j, c] = w[R_Y + j, c]
-                _stage_zero(w, c, i, h, t0[i] + step * h, road, spacing, distance0, speed, rk_c)
-            _rhs(w, iw, 0, count, I_RUN, R_K, R_AUX, veh, first, kind, ap, command)
+                if iw[I_RUN, c] != 0:
+                    for j in range(N_STATE):
+                        w[R_YSTART + j, c] = w[R_Y + j, c]
+                    _stage_zero(w, c, i, h, t0[i] + step * h, road, spacing, distance0, speed,
+                                rk_c)  # fmt: skip
+            rhs_slots(w, 0, count, kind, ap)
             for c in range(count):
                 i = first + c
                 if iw[I_RUN, c] == 0:
                     continue
+                _start_sums(w, c, rk_b[0])
+                for j in range(N_AUX_ALL):
+                    w[R_AUX + j, c] = w[R_AUXD + j, c]
                 iw[I_CODE, c] = int(w[R_TMP + T_STATUS, c])
                 z_road, zd_road = w[R_ROAD, c], w[R_ROAD + 1, c]
                 w[R_COMP0, c] = veh[i, V_DELTA0] + z_road - w[R_Y + ZU, c]
@@ -526,15 +567,18 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
                 iw[I_FAST, c] = 1 if fine == 1 else 0
                 if inductive:
                     etd_coefficients(w[R_AUX + X_DECAY, c], h / fine, w[R_ETD:], c)
-            # cars without sub-steps: the remaining stages, pass by pass over the chunk
+            # the remaining stages, pass by pass over the chunk
             for st in range(1, stages):
+                for c in range(np.uint64(count)):
+                    _stage_state(w, c, st, h, rk_a)
                 for c in range(count):
                     if iw[I_FAST, c] != 0:
                         i = first + c
-                        _stage_state(w, c, i, st, h, t0[i] + step * h, road, spacing, distance0,
-                                     speed, rk_a, rk_c)  # fmt: skip
-                _rhs(w, iw, 0, count, I_FAST, R_K + st * N_STATE, R_AUXD, veh, first, kind, ap,
-                     command)  # fmt: skip
+                        _stage_road(w, c, i, st, h, t0[i] + step * h, road, spacing, distance0,
+                                    speed, rk_c)  # fmt: skip
+                rhs_slots(w, 0, count, kind, ap)
+                for c in range(np.uint64(count)):
+                    _add_stage(w, c, st, rk_b[st])
                 for c in range(count):
                     if iw[I_FAST, c] != 0:
                         iw[I_CODE, c] = max(iw[I_CODE, c], int(w[R_TMP + T_STATUS, c]))
@@ -545,18 +589,15 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
                     continue
                 iw[I_FAST, c] = 0
                 if iw[I_FINE, c] == 1:
-                    finite = _combine(w, c, h, rk_b, ap)
+                    finite = _combine(w, c, h, ap)
                     z_road, zd_road = w[R_ROAD, c], w[R_ROAD + 1, c]
                     compression_end = veh[i, V_DELTA0] + z_road - w[R_Y + ZU, c]
-                    _book_road_work(w, c, R_YSTART, veh, i, rk_b, h, w[R_COMP0, c],
-                                    compression_end)  # fmt: skip
+                    _book_road_work(w, c, R_YSTART, veh, i, h, w[R_COMP0, c], compression_end)
                     if finite and iw[I_BRANCHES, c] != _branches(veh, i, kinked, w, c, z_road,
                                                                  zd_road):  # fmt: skip
                         # a kink crossed unforeseen: redo the step in fine sub-steps
                         for j in range(N_STATE):
                             w[R_Y + j, c] = w[R_YSTART + j, c]
-                        w[R_WHEEL, c], w[R_WHEEL + 1, c] = w[R_WSTART, c], w[R_WSTART + 1, c]
-                        iw[I_CODE, c] = iw[I_CODE_START, c]
                         iw[I_FINE, c] = KINK_SUBSTEPS
                         stats[i, S_FINE_STEPS] += 1
                         if inductive:
@@ -565,7 +606,7 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
                 if iw[I_FINE, c] != 1:
                     finite = _substep_car(w, iw, c, i, step, h, veh, kind, ap, road, spacing,
                                           distance0, speed, t0, rk_a, rk_b, rk_c, stats,
-                                          command, first, inductive, kinked)  # fmt: skip
+                                          inductive, kinked)  # fmt: skip
                 if not finite:
                     iw[I_CODE, c] = FAILURE_NONFINITE
                 if iw[I_CODE, c] != 0:  # keep the last valid state; stop this car here
@@ -579,12 +620,13 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
             i = first + c
             t_end = t0[i] + iw[I_DONE, c] * h
             _road_into(w, c, road, i, spacing, distance0[i] + speed[i] * t_end, speed[i])
-        rhs_slots(w, 0, count, iw, -1, R_Y, R_K, R_AUX, R_ROAD, R_TMP, veh, first, kind, ap,
-                  command)  # fmt: skip
+            for j in MECHANICAL:
+                w[R_YST + j, c] = w[R_Y + j, c]
+        rhs_slots(w, 0, count, kind, ap)
         for c in range(count):
             i = first + c
             for j in range(N_AUX):
-                sensors[i, j] = w[R_AUX + j, c]
+                sensors[i, j] = w[R_AUXD + j, c]
             sensors[i, N_AUX] = w[R_ROAD, c]
             # battery (B_SOC, B_STORED, B_CURTAILED); parameters (efficiency, capacity J)
             delivered = battery_params[0] * (w[R_Y + E_HARVESTED, c] - w[R_HARV0, c])
@@ -604,17 +646,21 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
 
 @numba.njit(**_JIT)
 def _substep_car(w, iw, c, i, step, h, veh, kind, ap, road, spacing, distance0, speed, t0,
-                 rk_a, rk_b, rk_c, stats, command, first, inductive, kinked):  # fmt: skip
+                 rk_a, rk_b, rk_c, stats, inductive, kinked):  # fmt: skip
     """Car i's (slot c's) physics step in ``iw[I_FINE, c]`` sub-steps from its stage 0, each
     sized from its own start; a kink crossed unforeseen redoes the sub-step finer. Returns
-    whether the state stayed finite."""
+    whether the state stayed finite. The chunk's passes ran over this car too: its wheel
+    quadratures and status code start again from stage 0's."""
     stages = rk_b.shape[0]
+    w[R_WHEEL, c], w[R_WHEEL + 1, c] = w[R_WSTART, c], w[R_WSTART + 1, c]
+    iw[I_CODE, c] = iw[I_CODE_START, c]
     finite = True
     elapsed = 0.0
     n_left = iw[I_FINE, c]
     first_sub = True
     redo = False
     decay_sub = w[R_AUX + X_DECAY, c]  # the armature's decay at the sub-step's start
+    slot = np.uint64(c)
     while True:
         h_fine = max((h - elapsed) / n_left, h / MAX_SUBSTEPS)
         last = n_left == 1 or h_fine >= h - elapsed
@@ -623,19 +669,21 @@ def _substep_car(w, iw, c, i, step, h, veh, kind, ap, road, spacing, distance0, 
         if inductive and (redo or not first_sub):
             etd_coefficients(decay_sub, h_fine, w[R_ETD:], c)
         redo = False
+        _restart_sums(w, c, rk_b[0])
         for j in range(N_STATE):
             w[R_YSUB + j, c] = w[R_Y + j, c]
         wheel_sub0, wheel_sub1, code_sub = w[R_WHEEL, c], w[R_WHEEL + 1, c], iw[I_CODE, c]
         t_start = t0[i] + step * h + elapsed
         for st in range(1, stages):
-            _stage_state(w, c, i, st, h_fine, t_start, road, spacing, distance0, speed, rk_a,
-                         rk_c)  # fmt: skip
-            _rhs(w, iw, c, c + 1, -1, R_K + st * N_STATE, R_AUXD, veh, first, kind, ap, command)
+            _stage_state(w, slot, st, h_fine, rk_a)
+            _stage_road(w, c, i, st, h_fine, t_start, road, spacing, distance0, speed, rk_c)
+            rhs_slots(w, c, c + 1, kind, ap)
+            _add_stage(w, slot, st, rk_b[st])
             iw[I_CODE, c] = max(iw[I_CODE, c], int(w[R_TMP + T_STATUS, c]))
             _wheel_add(w, c, rk_b[st], w[R_AUXD + X_FT, c], w[R_YST + VU, c])
-        ok = _combine(w, c, h_fine, rk_b, ap)
+        ok = _combine(w, c, h_fine, ap)
         compression_end = veh[i, V_DELTA0] + w[R_ROAD, c] - w[R_Y + ZU, c]
-        _book_road_work(w, c, R_YSUB, veh, i, rk_b, h_fine, w[R_COMP0, c], compression_end)
+        _book_road_work(w, c, R_YSUB, veh, i, h_fine, w[R_COMP0, c], compression_end)
         stats[i, S_FINE_STEPS] += 1
         if (
             ok
@@ -655,7 +703,9 @@ def _substep_car(w, iw, c, i, step, h, veh, kind, ap, road, spacing, distance0, 
         elapsed += h_fine
         first_sub = False
         _stage_zero(w, c, i, h, t_start + h_fine, road, spacing, distance0, speed, rk_c)
-        _rhs(w, iw, c, c + 1, -1, R_K, R_AUXD, veh, first, kind, ap, command)
+        rhs_slots(w, c, c + 1, kind, ap)
+        for j in range(N_STATE):
+            w[R_K0 + j, c] = w[R_DY + j, c]
         z_road, zd_road = w[R_ROAD, c], w[R_ROAD + 1, c]
         w[R_COMP0, c] = veh[i, V_DELTA0] + z_road - w[R_Y + ZU, c]
         _wheel_start(w, c, rk_b[0], w[R_AUXD + X_FT, c], w[R_Y + VU, c])

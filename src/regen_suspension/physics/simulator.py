@@ -24,7 +24,7 @@ from pydantic import Field, field_validator, model_validator
 
 from ..config import FrozenModel
 from ..metrics.iso2631 import wk_discrete
-from .absorber import RSA_KIND, RegenerativeAbsorber
+from .absorber import N_RSA_PARAMETERS, RSA_KIND, RegenerativeAbsorber
 from .battery import Battery
 from .damper import LINEAR_KIND, HydraulicDamper, LinearDamper
 from .dynamics import port_batch
@@ -142,7 +142,10 @@ def absorber_kernel_parameters(absorber: Absorber) -> tuple[int, np.ndarray]:
     (``kernel_parameters()``) and rejects what the simulator cannot run."""
     if not isinstance(absorber, LinearDamper | HydraulicDamper | RegenerativeAbsorber):
         raise TypeError(f"unknown absorber type {type(absorber).__name__}")
-    return absorber.kernel_parameters()
+    kind, params = absorber.kernel_parameters()
+    padded = np.zeros(max(params.size, N_RSA_PARAMETERS))  # the kernel reads a fixed length
+    padded[: params.size] = params
+    return kind, padded
 
 
 @dataclass(frozen=True)

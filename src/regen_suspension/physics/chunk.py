@@ -1,0 +1,70 @@
+"""The work array of a chunk of cars in the compiled kernel: each quantity a row over the
+chunk's cars (struct of arrays), so that a pass over the cars reads and writes unit-stride
+rows that the compiler turns into vector instructions.
+
+The row stride is a compile-time constant (:data:`STRIDE`) and the passes index the cars with
+unsigned integers: with a runtime stride or a signed index (numba wraps negative indices
+around) LLVM can neither prove two rows apart nor vectorize the pass. Rows (``R_*``) and the
+integer rows (``I_*``) are the integrator's; :mod:`.dynamics` reads the stage state, the road,
+the vehicles and the commands and writes the derivatives, the auxiliary outputs and its
+temporaries.
+"""
+
+from __future__ import annotations
+
+import numba
+
+from .absorber import N_RSA_PARAMETERS
+from .layout import N_AUX_ALL, N_STATE
+from .quarter_car import N_VEHICLE
+
+#: cars per chunk at most (the row length)
+STRIDE = 16
+N_STAGES = 4  # RK4
+N_TEMPORARIES = 21  # dynamics.T_*
+
+R_Y = 0  # the state (N_STATE rows, layout ZS..)
+R_YST = R_Y + N_STATE  # the stage's state (the right-hand side reads its mechanical rows)
+R_DY = R_YST + N_STATE  # the right-hand side's derivatives
+R_ACC = R_DY + N_STATE  # Σ b_s k_s over the stages so far, in the stages' order
+R_K0 = R_ACC + N_STATE  # stage 0's derivatives (the sub-steps start from them)
+R_KI = R_K0 + N_STATE  # each stage's current derivative (N_STAGES; the exponential update)
+R_AUX = R_KI + N_STAGES  # stage 0's auxiliary outputs (X_*)
+R_AUXD = R_AUX + N_AUX_ALL  # the right-hand side's auxiliary outputs
+R_YSTART = R_AUXD + N_AUX_ALL  # the state at the physics step's start (restored on failure)
+R_YSUB = R_YSTART + N_STATE  # at the sub-step's start
+R_HIST = R_YSUB + N_STATE  # the stages' armature currents (N_STAGES)
+R_ETD = R_HIST + N_STAGES  # exponential-integrator coefficients (row R_ETD: in use), 7 rows
+R_ROAD = R_ETD + 7  # the road's elevation (m) and rate (m/s) at the stage's time
+R_COMP0 = R_ROAD + 2  # the tyre's compression at the (sub-)step's start
+# the road's work, exactly but for the quadratures of the wheel's power (_book_road_work):
+R_WHEEL = R_COMP0 + 1  # Σ b_s F_t z_u' and Σ b_s F_t over the stages so far
+R_WSTART = R_WHEEL + 2  # their stage-0 values
+R_HARV0 = R_WSTART + 2  # the harvested energy at the call's start
+R_CMD = R_HARV0 + 1  # the absorber's command
+R_VEH = R_CMD + 1  # the vehicles' kernel parameters (N_VEHICLE rows, layout V_*)
+R_TMP = R_VEH + N_VEHICLE  # the right-hand side's temporaries
+N_ROWS = R_TMP + N_TEMPORARIES
+
+# integer rows: running, running without sub-steps, status code, sub-steps, the force laws'
+# branches at the (sub-)step's start, the stage-0 code, steps completed
+I_RUN, I_FAST, I_CODE, I_FINE, I_BRANCHES, I_CODE_START, I_DONE = range(7)
+N_IROWS = 7
+
+
+@numba.njit(inline="always", cache=True, error_model="numpy")
+def rows(w):
+    """The work array with its shape as compile-time constants (see the module's note)."""
+    return w.reshape((N_ROWS, STRIDE))
+
+
+@numba.njit(inline="always", cache=True, error_model="numpy")
+def parameter_tuple(ap):
+    """The absorber's kernel parameters as a tuple: values, not memory the passes write, so
+    that the compiler hoists them and their branches out of the passes."""
+    return (ap[0], ap[1], ap[2], ap[3], ap[4], ap[5], ap[6], ap[7], ap[8], ap[9], ap[10],
+            ap[11], ap[12], ap[13], ap[14], ap[15], ap[16], ap[17], ap[18], ap[19], ap[20],
+            ap[21], ap[22], ap[23], ap[24], ap[25], ap[26], ap[27], ap[28])  # fmt: skip
+
+
+assert N_RSA_PARAMETERS == 29  # parameter_tuple's length
