@@ -2,9 +2,10 @@
 chunk's cars (struct of arrays), so that a pass over the cars reads and writes unit-stride
 rows that the compiler turns into vector instructions.
 
-The row stride is a compile-time constant (:data:`STRIDE`) and the passes index the cars with
-unsigned integers: with a runtime stride or a signed index (numba wraps negative indices
-around) LLVM can neither prove two rows apart nor vectorize the pass. Rows (``R_*``) and the
+The row stride is a compile-time constant (:data:`STRIDE`; :func:`rows` gives the array
+constant strides, as a reshape does not) and the passes index the cars with unsigned integers:
+with a runtime stride or a signed index (numba wraps negative indices around) LLVM can neither
+prove two rows apart without a runtime check per pair nor vectorize the pass. Rows (``R_*``) and the
 integer rows (``I_*``) are the integrator's; :mod:`.dynamics` reads the stage state, the road,
 the vehicles and the commands and writes the derivatives, the auxiliary outputs and its
 temporaries.
@@ -13,6 +14,7 @@ temporaries.
 from __future__ import annotations
 
 import numba
+import numpy as np
 
 from .absorber import N_RSA_PARAMETERS
 from .layout import N_AUX_ALL, N_STATE
@@ -54,8 +56,9 @@ N_IROWS = 7
 
 @numba.njit(inline="always", cache=True, error_model="numpy")
 def rows(w):
-    """The work array with its shape as compile-time constants (see the module's note)."""
-    return w.reshape((N_ROWS, STRIDE))
+    """The work array (N_ROWS x STRIDE, C order) with its shape and strides as compile-time
+    constants (see the module's note)."""
+    return np.lib.stride_tricks.as_strided(w, shape=(N_ROWS, STRIDE), strides=(8 * STRIDE, 8))
 
 
 @numba.njit(inline="always", cache=True, error_model="numpy")

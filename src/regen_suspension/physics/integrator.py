@@ -515,7 +515,7 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
     for chunk in numba.prange(n_chunks):
         first = chunk * width
         count = min(first + width, n_cars) - first
-        w = rows(np.empty(N_ROWS * STRIDE))
+        w = rows(np.empty((N_ROWS, STRIDE)))
         iw = np.zeros((N_IROWS, STRIDE), dtype=np.int64)
         for c in range(count):
             i = first + c
