@@ -212,8 +212,10 @@ def rhs_slots(w, lo, hi, kind, ap):
     for c in range(first, last):
         mr = w[R_VEH + V_MR, c]
         mounted = w[R_VEH + V_KM, c] > 0.0  # the absorber between the mount's node and wheel
-        upper_z = w[R_YST + ZN, c] if mounted else w[R_YST + ZS, c]
-        upper_v = w[R_YST + VN, c] if mounted else w[R_YST + VS, c]
+        # loads outside the conditionals: a conditional load keeps the pass from vectorizing
+        zn, zs, vn, vs = w[R_YST + ZN, c], w[R_YST + ZS, c], w[R_YST + VN, c], w[R_YST + VS, c]
+        upper_z = zn if mounted else zs
+        upper_v = vn if mounted else vs
         s_abs = upper_z - w[R_YST + ZU, c]
         sd_abs = upper_v - w[R_YST + VU, c]
         x, status = clamp_stroke(kind, p, w[R_VEH + V_X0, c] + mr * s_abs)
@@ -249,8 +251,127 @@ def rhs_slots(w, lo, hi, kind, ap):
         w[R_TMP + T_TT_ACCEL, c] = mesh[2]
         w[R_TMP + T_TT_REST, c] = mesh[3]
         w[R_TMP + T_PER_TORQUE, c] = mesh[4]
+    # the car (written out here: an inlined function taking the array would count references
+    # in the loop, whose atomic updates keep it from vectorizing)
     for c in range(first, last):
-        _car_slot(w, c, kind, p)
+        zs, zu, vs, vu = w[R_YST + ZS, c], w[R_YST + ZU, c], w[R_YST + VS, c], w[R_YST + VU, c]
+        zn, vn = w[R_YST + ZN, c], w[R_YST + VN, c]
+        s = zs - zu
+        sd = vs - vu
+        mr = w[R_VEH + V_MR, c]
+        mounted = w[R_VEH + V_KM, c] > 0.0
+        x = w[R_TMP + T_X, c]
+        inertance, f_abs = w[R_TMP + T_INERTANCE, c], w[R_TMP + T_FORCE, c]
+        p_electrical, p_friction = w[R_TMP + T_ELECTRICAL, c], w[R_TMP + T_FRICTION, c]
+        i_port, forcing, decay = (
+            w[R_TMP + T_CURRENT, c],
+            w[R_TMP + T_FORCING, c],
+            w[R_TMP + T_DECAY, c],
+        )
+        d_inertance, d_force = w[R_TMP + T_D_INERTANCE, c], w[R_TMP + T_D_FORCE, c]
+        tt_accel, tt_rest = w[R_TMP + T_TT_ACCEL, c], w[R_TMP + T_TT_REST, c]
+        per_torque = w[R_TMP + T_PER_TORQUE, c]
+        z_road, zd_road = w[R_ROAD, c], w[R_ROAD + 1, c]
+
+        m_s, m_u, g = w[R_VEH + V_MS, c], w[R_VEH + V_MU, c], w[R_VEH + V_G, c]
+        bump, rebound = w[R_VEH + V_BUMP, c], w[R_VEH + V_REBOUND, c]
+        k1, k3 = w[R_VEH + V_K1, c], w[R_VEH + V_K3, c]
+        solid, k_solid, onset = w[R_VEH + V_SOLID, c], w[R_VEH + V_KSOLID, c], w[R_VEH + V_ONSET, c]
+        k_t, c_m = w[R_VEH + V_KT, c], w[R_VEH + V_CM, c]
+        f_spring = m_s * g - w[R_VEH + V_KS, c] * s
+        f_stop = stop_force(
+            s, sd, bump, rebound, k1, k3, solid, k_solid, onset, w[R_VEH + V_CSTOP, c],
+            w[R_VEH + V_CRAMP, c],
+        )  # fmt: skip
+        compression = w[R_VEH + V_DELTA0, c] + z_road - zu
+        compression_rate = zd_road - vu
+        f_tyre = tyre_force(compression, compression_rate, k_t, w[R_VEH + V_CT, c])
+
+        # the absorber's body-side end: the body, or the mount's node (whose weight its preloaded
+        # mount carries: f_mount is the rest of the mount's force on the node)
+        m_n = w[R_VEH + V_MN, c]
+        m_up = m_n if mounted else m_s
+        e_mount = zn - zs if mounted else 0.0
+        ed_mount = vn - vs if mounted else 0.0
+        f_mount = -w[R_VEH + V_KM, c] * e_mount - c_m * ed_mount
+        if d_inertance != 0.0 or d_force != 0.0:
+            # mesh friction on the transmitted torque T_t, which depends on the acceleration: its
+            # branch σ = +1 if consistent, else -1 (the force is monotone in x'': one branch is)
+            b, a_up, a_u, transmitted = _mesh_branch(
+                1.0, mounted, mr, inertance, d_inertance, f_abs, d_force, m_up, m_s, m_u, g,
+                f_spring, f_stop, f_tyre, f_mount, tt_accel, tt_rest,
+            )  # fmt: skip
+            sigma = 1.0
+            if not 1.0 * transmitted >= 0.0:
+                sigma = -1.0
+                b, a_up, a_u, transmitted = _mesh_branch(
+                    -1.0, mounted, mr, inertance, d_inertance, f_abs, d_force, m_up, m_s, m_u, g,
+                    f_spring, f_stop, f_tyre, f_mount, tt_accel, tt_rest,
+                )  # fmt: skip
+            p_friction += sigma * per_torque * transmitted
+        else:
+            b = mr * mr * inertance
+            q_up, q_u = _generalized(mounted, m_s, m_u, g, f_spring, f_stop, f_tyre, f_mount,
+                                     mr * f_abs)  # fmt: skip
+            a_up, a_u = _accelerations(m_up, m_u, b, q_up, q_u)
+        if mounted:
+            a_s = (-m_s * g + f_spring + f_stop - f_mount) / (m_s - m_up)
+            w[R_DY + ZN, c] = vn
+            w[R_DY + VN, c] = a_up
+            w[R_DY + E_MOUNT, c] = c_m * ed_mount * ed_mount
+        else:
+            a_s = a_up
+            w[R_DY + ZN, c] = 0.0
+            w[R_DY + VN, c] = 0.0
+            w[R_DY + E_MOUNT, c] = 0.0
+
+        # d/dt of the stops' elastic energy, to separate their damping loss
+        elastic_rate = 0.0
+        if s < -bump:
+            f_el, _ = stop_elastic(-bump - s, k1, k3, solid, k_solid, onset)
+            elastic_rate = -f_el * sd
+        elif s > rebound:
+            f_el, _ = stop_elastic(s - rebound, k1, k3, solid, k_solid, onset)
+            elastic_rate = f_el * sd
+        tyre_elastic_rate = k_t * max(compression, 0.0) * compression_rate
+        # the converter's share of the load's power: its losses and brake (zero without one)
+        p_load = p_electrical - load_magnetic(p, i_port, forcing, decay)
+        p_converter = p_brake = 0.0
+        if kind == RSA_KIND:
+            p_converter, p_brake, _ = converter_power_split(
+                p_load, i_port, p[A_STANDBY], p[A_RCONV], p[A_VSWITCH], p[A_CHARGE]
+            )
+
+        w[R_DY + ZS, c] = vs
+        w[R_DY + ZU, c] = vu
+        w[R_DY + VS, c] = a_s
+        w[R_DY + VU, c] = a_u
+        w[R_DY + CURRENT, c] = forcing  # the integrator adds the decay -λ i exactly
+        w[R_DY + E_ROAD, c] = f_tyre * zd_road  # the integrator uses an exact identity
+        w[R_DY + E_ROAD_ABS, c] = abs(f_tyre * zd_road)
+        w[R_DY + E_TYRE, c] = f_tyre * compression_rate - tyre_elastic_rate
+        w[R_DY + E_STOP, c] = -f_stop * sd - elastic_rate
+        w[R_DY + E_DAMPER, c] = w[R_TMP + T_DAMPER, c]
+        # into the battery (or the load); the integrator subtracts the magnetic energy's change
+        w[R_DY + E_HARVESTED, c] = p_electrical - p_converter - p_brake
+        w[R_DY + E_COPPER, c] = w[R_TMP + T_COPPER, c]
+        w[R_DY + E_THRESHOLD, c] = w[R_TMP + T_THRESHOLD, c]
+        w[R_DY + E_FRICTION, c] = p_friction
+        w[R_DY + E_CONVERTER, c] = p_converter
+        w[R_DY + E_BRAKE, c] = p_brake
+
+        w[R_AUXD + X_AS, c] = a_s
+        w[R_AUXD + X_AU, c] = a_u
+        w[R_AUXD + X_S, c] = s
+        w[R_AUXD + X_SD, c] = sd
+        w[R_AUXD + X_ROTOR, c] = w[R_TMP + T_ROTOR, c]
+        w[R_AUXD + X_FT, c] = f_tyre
+        w[R_AUXD + X_PHARV, c] = p_load - p_converter - p_brake
+        w[R_AUXD + X_STROKE, c] = x
+        w[R_AUXD + X_CURRENT, c] = i_port
+        w[R_AUXD + X_INERTANCE, c] = b
+        w[R_AUXD + X_DAMPING, c] = mr * mr * w[R_TMP + T_DAMPING, c]
+        w[R_AUXD + X_DECAY, c] = decay
 
 
 @numba.njit(inline="always", **_JIT)
@@ -265,128 +386,10 @@ def _mesh_branch(sigma, mounted, mr, inertance, d_inertance, f_abs, d_force, m_u
 
 
 @numba.njit(inline="always", **_JIT)
-def _car_slot(w, c, kind, p):
-    """The car's pass of :func:`rhs_slots` for slot c, from the port's outputs."""
-    zs, zu, vs, vu = w[R_YST + ZS, c], w[R_YST + ZU, c], w[R_YST + VS, c], w[R_YST + VU, c]
-    zn, vn = w[R_YST + ZN, c], w[R_YST + VN, c]
-    s = zs - zu
-    sd = vs - vu
-    mr = w[R_VEH + V_MR, c]
-    mounted = w[R_VEH + V_KM, c] > 0.0
-    x = w[R_TMP + T_X, c]
-    inertance, f_abs = w[R_TMP + T_INERTANCE, c], w[R_TMP + T_FORCE, c]
-    p_electrical, p_friction = w[R_TMP + T_ELECTRICAL, c], w[R_TMP + T_FRICTION, c]
-    i_port, forcing, decay = w[R_TMP + T_CURRENT, c], w[R_TMP + T_FORCING, c], w[R_TMP + T_DECAY, c]
-    d_inertance, d_force = w[R_TMP + T_D_INERTANCE, c], w[R_TMP + T_D_FORCE, c]
-    tt_accel, tt_rest = w[R_TMP + T_TT_ACCEL, c], w[R_TMP + T_TT_REST, c]
-    per_torque = w[R_TMP + T_PER_TORQUE, c]
-    z_road, zd_road = w[R_ROAD, c], w[R_ROAD + 1, c]
-
-    m_s, m_u, g = w[R_VEH + V_MS, c], w[R_VEH + V_MU, c], w[R_VEH + V_G, c]
-    bump, rebound = w[R_VEH + V_BUMP, c], w[R_VEH + V_REBOUND, c]
-    k1, k3 = w[R_VEH + V_K1, c], w[R_VEH + V_K3, c]
-    solid, k_solid, onset = w[R_VEH + V_SOLID, c], w[R_VEH + V_KSOLID, c], w[R_VEH + V_ONSET, c]
-    k_t, c_m = w[R_VEH + V_KT, c], w[R_VEH + V_CM, c]
-    f_spring = m_s * g - w[R_VEH + V_KS, c] * s
-    f_stop = stop_force(
-        s, sd, bump, rebound, k1, k3, solid, k_solid, onset, w[R_VEH + V_CSTOP, c],
-        w[R_VEH + V_CRAMP, c],
-    )  # fmt: skip
-    compression = w[R_VEH + V_DELTA0, c] + z_road - zu
-    compression_rate = zd_road - vu
-    f_tyre = tyre_force(compression, compression_rate, k_t, w[R_VEH + V_CT, c])
-
-    # the absorber's body-side end: the body, or the mount's node (whose weight its preloaded
-    # mount carries: f_mount is the rest of the mount's force on the node)
-    m_up = w[R_VEH + V_MN, c] if mounted else m_s
-    e_mount = zn - zs if mounted else 0.0
-    ed_mount = vn - vs if mounted else 0.0
-    f_mount = -w[R_VEH + V_KM, c] * e_mount - c_m * ed_mount
-    if d_inertance != 0.0 or d_force != 0.0:
-        # mesh friction on the transmitted torque T_t, which depends on the acceleration: its
-        # branch σ = +1 if consistent, else -1 (the force is monotone in x'': one branch is)
-        b, a_up, a_u, transmitted = _mesh_branch(
-            1.0, mounted, mr, inertance, d_inertance, f_abs, d_force, m_up, m_s, m_u, g,
-            f_spring, f_stop, f_tyre, f_mount, tt_accel, tt_rest,
-        )  # fmt: skip
-        sigma = 1.0
-        if not 1.0 * transmitted >= 0.0:
-            sigma = -1.0
-            b, a_up, a_u, transmitted = _mesh_branch(
-                -1.0, mounted, mr, inertance, d_inertance, f_abs, d_force, m_up, m_s, m_u, g,
-                f_spring, f_stop, f_tyre, f_mount, tt_accel, tt_rest,
-            )  # fmt: skip
-        p_friction += sigma * per_torque * transmitted
-    else:
-        b = mr * mr * inertance
-        q_up, q_u = _generalized(mounted, m_s, m_u, g, f_spring, f_stop, f_tyre, f_mount,
-                                 mr * f_abs)  # fmt: skip
-        a_up, a_u = _accelerations(m_up, m_u, b, q_up, q_u)
-    if mounted:
-        a_s = (-m_s * g + f_spring + f_stop - f_mount) / (m_s - m_up)
-        w[R_DY + ZN, c] = vn
-        w[R_DY + VN, c] = a_up
-        w[R_DY + E_MOUNT, c] = c_m * ed_mount * ed_mount
-    else:
-        a_s = a_up
-        w[R_DY + ZN, c] = 0.0
-        w[R_DY + VN, c] = 0.0
-        w[R_DY + E_MOUNT, c] = 0.0
-
-    # d/dt of the stops' elastic energy, to separate their damping loss
-    elastic_rate = 0.0
-    if s < -bump:
-        f_el, _ = stop_elastic(-bump - s, k1, k3, solid, k_solid, onset)
-        elastic_rate = -f_el * sd
-    elif s > rebound:
-        f_el, _ = stop_elastic(s - rebound, k1, k3, solid, k_solid, onset)
-        elastic_rate = f_el * sd
-    tyre_elastic_rate = k_t * max(compression, 0.0) * compression_rate
-    # the converter's share of the load's power: its losses and brake (zero without one)
-    p_load = p_electrical - load_magnetic(p, i_port, forcing, decay)
-    p_converter = p_brake = 0.0
-    if kind == RSA_KIND:
-        p_converter, p_brake, _ = converter_power_split(
-            p_load, i_port, p[A_STANDBY], p[A_RCONV], p[A_VSWITCH], p[A_CHARGE]
-        )
-
-    w[R_DY + ZS, c] = vs
-    w[R_DY + ZU, c] = vu
-    w[R_DY + VS, c] = a_s
-    w[R_DY + VU, c] = a_u
-    w[R_DY + CURRENT, c] = forcing  # the integrator adds the decay -λ i exactly
-    w[R_DY + E_ROAD, c] = f_tyre * zd_road  # the integrator uses an exact identity
-    w[R_DY + E_ROAD_ABS, c] = abs(f_tyre * zd_road)
-    w[R_DY + E_TYRE, c] = f_tyre * compression_rate - tyre_elastic_rate
-    w[R_DY + E_STOP, c] = -f_stop * sd - elastic_rate
-    w[R_DY + E_DAMPER, c] = w[R_TMP + T_DAMPER, c]
-    # into the battery (or the load); the integrator subtracts the magnetic energy's change
-    w[R_DY + E_HARVESTED, c] = p_electrical - p_converter - p_brake
-    w[R_DY + E_COPPER, c] = w[R_TMP + T_COPPER, c]
-    w[R_DY + E_THRESHOLD, c] = w[R_TMP + T_THRESHOLD, c]
-    w[R_DY + E_FRICTION, c] = p_friction
-    w[R_DY + E_CONVERTER, c] = p_converter
-    w[R_DY + E_BRAKE, c] = p_brake
-
-    w[R_AUXD + X_AS, c] = a_s
-    w[R_AUXD + X_AU, c] = a_u
-    w[R_AUXD + X_S, c] = s
-    w[R_AUXD + X_SD, c] = sd
-    w[R_AUXD + X_ROTOR, c] = w[R_TMP + T_ROTOR, c]
-    w[R_AUXD + X_FT, c] = f_tyre
-    w[R_AUXD + X_PHARV, c] = p_load - p_converter - p_brake
-    w[R_AUXD + X_STROKE, c] = x
-    w[R_AUXD + X_CURRENT, c] = i_port
-    w[R_AUXD + X_INERTANCE, c] = b
-    w[R_AUXD + X_DAMPING, c] = mr * mr * w[R_TMP + T_DAMPING, c]
-    w[R_AUXD + X_DECAY, c] = decay
-
-
-@numba.njit(inline="always", **_JIT)
 def load_magnetic(ap, current, forcing, decay):
     """Magnetic power L i di/dt (W) for the sensor's harvested power (0 without inductance);
     at open circuit (the current decays within the step) the release is not a load power: 0."""
-    if decay == 0.0 or np.isinf(decay):
+    if decay == 0.0 or abs(decay) == np.inf:  # np.isinf's intrinsic keeps LLVM from vectorizing
         return 0.0
     return ap[A_IND] * current * (forcing - decay * current)
 

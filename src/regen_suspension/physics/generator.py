@@ -244,7 +244,8 @@ def inductive_current_split(speed, current, r_load, k, r_a, inductance, v_d, rat
     direction = where(current != 0.0, np.sign(current), np.sign(emf))
     conducting = (current != 0.0) | (np.abs(emf) > v_d)
     forcing = where(conducting, (emf - direction * v_d) / inductance, 0.0)
-    finite_decay = where(np.isinf(decay), 0.0, decay)  # open circuit: the current is 0
+    # open circuit: the current is 0 (|λ| == inf: np.isinf's intrinsic does not vectorize)
+    finite_decay = where(np.abs(decay) == np.inf, 0.0, decay)
     growing = (forcing - finite_decay * current) * current > 0.0
     at_limit = (np.abs(current) >= rated_current) & growing
     return where(at_limit, finite_decay * current, forcing), decay
