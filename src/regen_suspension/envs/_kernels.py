@@ -23,7 +23,7 @@ from ..physics.layout import (
     ZS,
     ZU,
 )
-from ..physics.road import road_sample
+from ..physics.road import road_sample_row
 
 # reward-term columns, in the order of spec.REWARD_TERMS
 T_COMFORT, T_ENERGY, T_TRAVEL, T_END_STOP, T_ROAD_HOLDING = range(5)
@@ -159,7 +159,7 @@ def observe_into(
             out[i, 7] = estimate[i]
         for k in range(preview.shape[0]):
             here = distance0[i] + speed[i] * car_time[i]
-            ahead, _ = road_sample(road[i], spacing, here + preview[k])
+            ahead, _ = road_sample_row(road, i, spacing, here + preview[k])
             out[i, first_preview + k] = ahead - sensors[i, _ROAD]
         if use_preference:
             out[i, first_preview + preview.shape[0]] = preference[i]

@@ -140,15 +140,17 @@ def wk_discrete(sample_rate_hz: float) -> DiscreteFilter:
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
-def filter_step(blocks, b, c, d, state, u):
-    """Advance one channel by one sample in place; return the output for input ``u``."""
+def filter_step(blocks, b, c, d, state, ch, u):
+    """Advance channel ``ch`` (row of ``state``) by one sample in place; return the output for
+    input ``u``. The row is indexed in place: a view would count references (atomic updates)
+    at every sample of every car in the kernel."""
     y = d * u
     for j in range(blocks.shape[0]):
-        z0 = state[2 * j]
-        z1 = state[2 * j + 1]
+        z0 = state[ch, 2 * j]
+        z1 = state[ch, 2 * j + 1]
         y += c[2 * j] * z0 + c[2 * j + 1] * z1
-        state[2 * j] = blocks[j, 0, 0] * z0 + blocks[j, 0, 1] * z1 + b[2 * j] * u
-        state[2 * j + 1] = blocks[j, 1, 0] * z0 + blocks[j, 1, 1] * z1 + b[2 * j + 1] * u
+        state[ch, 2 * j] = blocks[j, 0, 0] * z0 + blocks[j, 0, 1] * z1 + b[2 * j] * u
+        state[ch, 2 * j + 1] = blocks[j, 1, 0] * z0 + blocks[j, 1, 1] * z1 + b[2 * j + 1] * u
     return y
 
 
@@ -156,7 +158,7 @@ def filter_step(blocks, b, c, d, state, u):
 def _filter_block(blocks, b, c, d, state, x, out):
     for ch in range(x.shape[0]):
         for k in range(x.shape[1]):
-            out[ch, k] = filter_step(blocks, b, c, d, state[ch], x[ch, k])
+            out[ch, k] = filter_step(blocks, b, c, d, state, ch, x[ch, k])
 
 
 class WkFilter:

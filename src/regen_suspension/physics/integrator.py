@@ -44,10 +44,12 @@ from .chunk import (
     R_ETD,
     R_HARV0,
     R_HIST,
+    R_IOLD,
     R_K0,
     R_KI,
     R_ROAD,
     R_TMP,
+    R_TOTAL,
     R_VEH,
     R_WHEEL,
     R_WSTART,
@@ -131,7 +133,7 @@ from .quarter_car import (
     V_SOLID,
     stop_tangent_stiffness,
 )
-from .road import road_sample
+from .road import road_sample_row
 
 #: The explicit Runge-Kutta method, its stage k depending on stage k-1 only (so the tableau
 #: is its sub-diagonal): (stage coefficients a[k, k-1], weights b, nodes c). Only RK4: Euler
@@ -348,7 +350,7 @@ def chunk_width(n_cars):
 @numba.njit(inline="always", **_JIT)
 def _road_into(w, c, road, i, spacing, distance, speed):
     """The road's elevation and rate under car i (slot c) at ``distance`` (m)."""
-    z, slope = road_sample(road[i], spacing, distance)
+    z, slope = road_sample_row(road, i, spacing, distance)
     w[R_ROAD, c] = z
     w[R_ROAD + 1, c] = speed * slope
 
@@ -398,12 +400,32 @@ def _etd_stage(w, c, st):
 
 
 @numba.njit(inline="always", **_JIT)
-def _start_sums(w, c, weight):
-    """Stage 0's derivatives (``R_DY``) kept, and the stage sums started with them."""
+def _copy_rows(w, to, source, n_rows, count):
+    """Rows ``source``.. copied to rows ``to``.. for the chunk's cars (a vectorized pass)."""
+    for j in range(n_rows):
+        for c in range(np.uint64(count)):
+            w[to + j, c] = w[source + j, c]
+
+
+@numba.njit(inline="always", **_JIT)
+def _stage_zero_rows(w, count):
+    """Stage 0's state (the state's mechanical rows) and current, for the chunk's cars."""
+    for j in MECHANICAL:
+        for c in range(np.uint64(count)):
+            w[R_YST + j, c] = w[R_Y + j, c]
+    for c in range(np.uint64(count)):
+        w[R_HIST, c] = w[R_Y + CURRENT, c]
+
+
+@numba.njit(inline="always", **_JIT)
+def _start_sums_rows(w, weight, count):
+    """:func:`_start_sums` for the chunk's cars (a vectorized pass)."""
     for j in range(N_STATE):
-        w[R_K0 + j, c] = w[R_DY + j, c]
-        w[R_ACC + j, c] = 0.0 + weight * w[R_DY + j, c]
-    w[R_KI, c] = w[R_DY + CURRENT, c]
+        for c in range(np.uint64(count)):
+            w[R_K0 + j, c] = w[R_DY + j, c]
+            w[R_ACC + j, c] = 0.0 + weight * w[R_DY + j, c]
+    for c in range(np.uint64(count)):
+        w[R_KI, c] = w[R_DY + CURRENT, c]
 
 
 @numba.njit(inline="always", **_JIT)
@@ -438,6 +460,29 @@ def _combine(w, c, h, ap):
     for j in range(N_STATE):
         w[R_Y + j, c] += h * w[R_ACC + j, c]
         total += w[R_Y + j, c]
+    return _combine_finish(w, c, i_old, total, ap)
+
+
+@numba.njit(inline="always", **_JIT)
+def _combine_fast_rows(w, iw, h, count):
+    """:func:`_combine`'s sums for the chunk's cars without sub-steps (a vectorized pass;
+    the others' states unchanged), their current before it in row R_IOLD and their state's
+    sum in R_TOTAL."""
+    for c in range(np.uint64(count)):
+        w[R_IOLD, c] = w[R_Y + CURRENT, c]
+        w[R_TOTAL, c] = 0.0
+    for j in range(N_STATE):
+        for c in range(np.uint64(count)):
+            old = w[R_Y + j, c]
+            new = old + h * w[R_ACC + j, c]
+            w[R_Y + j, c] = new if iw[I_FAST, c] != 0 else old
+            w[R_TOTAL, c] += new
+
+
+@numba.njit(inline="always", **_JIT)
+def _combine_finish(w, c, i_old, total, ap):
+    """The exponential current update of a completed step; False if the state (its sum
+    ``total``) is no longer finite."""
     if w[R_ETD, c] != 0.0:
         i_new = _etd_final(w, c, i_old)
         w[R_Y + CURRENT, c] = i_new
@@ -534,22 +579,21 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
                 w[R_HIST + st, c] = 0.0
         for step in range(n_sub):
             # stage 0 at the step's start: the physics sample, and the step-size decision
+            _copy_rows(w, R_YSTART, R_Y, N_STATE, count)
+            _stage_zero_rows(w, count)
             for c in range(count):
                 i = first + c
                 iw[I_RUN, c] = 1 if status[i] == 0 else 0  # a failed car stays frozen
                 if iw[I_RUN, c] != 0:
-                    for j in range(N_STATE):
-                        w[R_YSTART + j, c] = w[R_Y + j, c]
-                    _stage_zero(w, c, i, h, t0[i] + step * h, road, spacing, distance0, speed,
-                                rk_c)  # fmt: skip
+                    distance = distance0[i] + speed[i] * ((t0[i] + step * h) + rk_c[0] * h)
+                    _road_into(w, c, road, i, spacing, distance, speed[i])
             rhs_slots(w, 0, count, kind, ap)
+            _start_sums_rows(w, rk_b[0], count)
+            _copy_rows(w, R_AUX, R_AUXD, N_AUX_ALL, count)
             for c in range(count):
                 i = first + c
                 if iw[I_RUN, c] == 0:
                     continue
-                _start_sums(w, c, rk_b[0])
-                for j in range(N_AUX_ALL):
-                    w[R_AUX + j, c] = w[R_AUXD + j, c]
                 iw[I_CODE, c] = int(w[R_TMP + T_STATUS, c])
                 z_road, zd_road = w[R_ROAD, c], w[R_ROAD + 1, c]
                 w[R_COMP0, c] = veh[i, V_DELTA0] + z_road - w[R_Y + ZU, c]
@@ -557,7 +601,7 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
                 w[R_WSTART, c], w[R_WSTART + 1, c] = w[R_WHEEL, c], w[R_WHEEL + 1, c]
                 iw[I_CODE_START, c] = iw[I_CODE, c]
                 iw[I_BRANCHES, c] = _branches(veh, i, kinked, w, c, z_road, zd_road)
-                a_w = filter_step(wk_blocks, wk_b, wk_c, wk_d, wk_state[i], w[R_AUX + X_AS, c])
+                a_w = filter_step(wk_blocks, wk_b, wk_c, wk_d, wk_state, i, w[R_AUX + X_AS, c])
                 _accumulate(stats, i, veh, w, c, a_w, h)
                 if record:
                     _record(trace[i, step], t0[i] + step * h, w, c, a_w)
@@ -583,13 +627,14 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
                     if iw[I_FAST, c] != 0:
                         iw[I_CODE, c] = max(iw[I_CODE, c], int(w[R_TMP + T_STATUS, c]))
                         _wheel_add(w, c, rk_b[st], w[R_AUXD + X_FT, c], w[R_YST + VU, c])
+            _combine_fast_rows(w, iw, h, count)
             for c in range(count):
                 i = first + c
                 if iw[I_RUN, c] == 0:
                     continue
                 iw[I_FAST, c] = 0
                 if iw[I_FINE, c] == 1:
-                    finite = _combine(w, c, h, ap)
+                    finite = _combine_finish(w, c, w[R_IOLD, c], w[R_TOTAL, c], ap)
                     z_road, zd_road = w[R_ROAD, c], w[R_ROAD + 1, c]
                     compression_end = veh[i, V_DELTA0] + z_road - w[R_Y + ZU, c]
                     _book_road_work(w, c, R_YSTART, veh, i, h, w[R_COMP0, c], compression_end)
@@ -781,7 +826,7 @@ def energies(y, veh, kind, ap, road, spacing, distance):
     """Stored mechanical (and magnetic) energy of every car (J)."""
     out = np.empty(y.shape[0])
     for i in range(y.shape[0]):
-        z_r, _ = road_sample(road[i], spacing, distance[i])
+        z_r, _ = road_sample_row(road, i, spacing, distance[i])
         out[i] = mechanical_energy(y[i], veh[i], kind, ap, z_r)
     return out
 

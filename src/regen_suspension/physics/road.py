@@ -62,19 +62,21 @@ def classify(gd_n0_m3: float) -> str:
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
-def road_sample(profile, spacing, distance):
+def road_sample_row(roads, i, spacing, distance):
     """Elevation (m) and slope (m/m) at a distance (m) along a sampled profile: the quintic
     Hermite curve through the samples with central-difference first and second derivatives
     at each sample, so that the road velocity a tyre sees, ``V dz/ds``, and its rate are
     continuous (C2; a C1 cubic would leave a kink in the road acceleration at every sample,
-    which limits an explicit integrator's accuracy at speed). Clamped to the profile's ends."""
-    last = profile.shape[0] - 1
+    which limits an explicit integrator's accuracy at speed). Clamped to the profile's ends.
+    The profile is row i of ``roads`` (indexed in place: a row view would count references,
+    whose atomic updates cost the kernel more than the interpolation)."""
+    last = roads.shape[1] - 1
     position = distance / spacing
     j = min(max(int(position), 0), last - 1)
     u = position - j
-    p0, p1 = profile[j], profile[j + 1]
-    before = profile[j - 1] if j > 0 else 2.0 * p0 - p1
-    after = profile[j + 2] if j + 1 < last else 2.0 * p1 - p0
+    p0, p1 = roads[i, j], roads[i, j + 1]
+    before = roads[i, j - 1] if j > 0 else 2.0 * p0 - p1
+    after = roads[i, j + 2] if j + 1 < last else 2.0 * p1 - p0
     m0, m1 = 0.5 * (p1 - before), 0.5 * (after - p0)
     a0, a1 = p1 - 2.0 * p0 + before, after - 2.0 * p1 + p0
     u2 = u * u
@@ -91,12 +93,18 @@ def road_sample(profile, spacing, distance):
     return v, d / spacing
 
 
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def road_sample(profile, spacing, distance):
+    """:func:`road_sample_row` of a single profile (1-D)."""
+    return road_sample_row(profile.reshape((1, profile.shape[0])), 0, spacing, distance)
+
+
 @numba.njit(cache=True, error_model="numpy")
 def road_elevations(profiles, spacing, distances):
     """Elevation of row i of ``profiles`` at ``distances[i]`` (m)."""
     out = np.empty(distances.shape[0])
     for i in range(distances.shape[0]):
-        out[i], _ = road_sample(profiles[i], spacing, distances[i])
+        out[i], _ = road_sample_row(profiles, i, spacing, distances[i])
     return out
 
 
