@@ -17,7 +17,7 @@ import numba
 import numpy as np
 
 from .absorber import N_RSA_PARAMETERS
-from .layout import N_AUX_ALL, N_STATE
+from .layout import N_AUX_ALL, N_STATE, N_STATS
 from .quarter_car import N_VEHICLE
 
 #: cars per chunk at most (the row length)
@@ -47,7 +47,9 @@ R_IOLD = R_HARV0 + 1  # the armature current before the step's update
 R_TOTAL = R_IOLD + 1  # the updated state's sum (non-finite: a component is)
 R_CMD = R_TOTAL + 1  # the absorber's command
 R_VEH = R_CMD + 1  # the vehicles' kernel parameters (N_VEHICLE rows, layout V_*)
-R_TMP = R_VEH + N_VEHICLE  # the right-hand side's temporaries
+R_STATS = R_VEH + N_VEHICLE  # the running statistics (N_STATS rows, layout S_*)
+R_AW = R_STATS + N_STATS  # the W_k-weighted body acceleration of the physics sample
+R_TMP = R_AW + 1  # the right-hand side's temporaries
 N_ROWS = R_TMP + N_TEMPORARIES
 
 # integer rows: running, running without sub-steps, status code, sub-steps, the force laws'

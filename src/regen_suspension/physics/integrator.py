@@ -38,6 +38,7 @@ from .chunk import (
     R_ACC,
     R_AUX,
     R_AUXD,
+    R_AW,
     R_CMD,
     R_COMP0,
     R_DY,
@@ -48,6 +49,7 @@ from .chunk import (
     R_K0,
     R_KI,
     R_ROAD,
+    R_STATS,
     R_TMP,
     R_TOTAL,
     R_VEH,
@@ -78,6 +80,7 @@ from .layout import (
     N_AUX,
     N_AUX_ALL,
     N_STATE,
+    N_STATS,
     S_AS2,
     S_AW2,
     S_AW4,
@@ -569,6 +572,8 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
                 w[R_YST + j, c] = y[i, j]  # a failed car's passes run on its frozen state
             for j in range(N_VEHICLE):
                 w[R_VEH + j, c] = veh[i, j]
+            for j in range(N_STATS):
+                w[R_STATS + j, c] = stats[i, j]
             for j in range(N_STATE):  # read by the passes before a failed car's stage 0
                 w[R_K0 + j, c] = 0.0
                 w[R_DY + j, c] = 0.0
@@ -602,7 +607,7 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
                 iw[I_CODE_START, c] = iw[I_CODE, c]
                 iw[I_BRANCHES, c] = _branches(veh, i, kinked, w, c, z_road, zd_road)
                 a_w = filter_step(wk_blocks, wk_b, wk_c, wk_d, wk_state, i, w[R_AUX + X_AS, c])
-                _accumulate(stats, i, veh, w, c, a_w, h)
+                w[R_AW, c] = a_w
                 if record:
                     _record(trace[i, step], t0[i] + step * h, w, c, a_w)
                 fine = _substeps(veh, i, kinked, w, c, R_AUX, z_road, zd_road, h,
@@ -611,6 +616,7 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
                 iw[I_FAST, c] = 1 if fine == 1 else 0
                 if inductive:
                     etd_coefficients(w[R_AUX + X_DECAY, c], h / fine, w[R_ETD:], c)
+            _accumulate_rows(w, iw, h, count)
             # the remaining stages, pass by pass over the chunk
             for st in range(1, stages):
                 for c in range(np.uint64(count)):
@@ -623,10 +629,10 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
                 rhs_slots(w, 0, count, kind, ap)
                 for c in range(np.uint64(count)):
                     _add_stage(w, c, st, rk_b[st])
-                for c in range(count):
-                    if iw[I_FAST, c] != 0:
-                        iw[I_CODE, c] = max(iw[I_CODE, c], int(w[R_TMP + T_STATUS, c]))
-                        _wheel_add(w, c, rk_b[st], w[R_AUXD + X_FT, c], w[R_YST + VU, c])
+                # (for every car: a car that takes sub-steps starts them from stage 0's)
+                for c in range(np.uint64(count)):
+                    iw[I_CODE, c] = max(iw[I_CODE, c], int(w[R_TMP + T_STATUS, c]))
+                    _wheel_add(w, c, rk_b[st], w[R_AUXD + X_FT, c], w[R_YST + VU, c])
             _combine_fast_rows(w, iw, h, count)
             for c in range(count):
                 i = first + c
@@ -644,7 +650,7 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
                         for j in range(N_STATE):
                             w[R_Y + j, c] = w[R_YSTART + j, c]
                         iw[I_FINE, c] = KINK_SUBSTEPS
-                        stats[i, S_FINE_STEPS] += 1
+                        w[R_STATS + S_FINE_STEPS, c] += 1
                         if inductive:
                             etd_coefficients(w[R_AUX + X_DECAY, c], h / KINK_SUBSTEPS,
                                              w[R_ETD:], c)  # fmt: skip
@@ -682,6 +688,8 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
             battery[i, B_CURTAILED] += delivered - stored
             for j in range(N_STATE):
                 y[i, j] = w[R_Y + j, c]
+            for j in range(N_STATS):
+                stats[i, j] = w[R_STATS + j, c]
             t0[i] = t0[i] + iw[I_DONE, c] * h  # a failed car's clock stops at its last state
     worst = 0
     for i in range(n_cars):
@@ -729,7 +737,7 @@ def _substep_car(w, iw, c, i, step, h, veh, kind, ap, road, spacing, distance0, 
         ok = _combine(w, c, h_fine, ap)
         compression_end = veh[i, V_DELTA0] + w[R_ROAD, c] - w[R_Y + ZU, c]
         _book_road_work(w, c, R_YSUB, veh, i, h_fine, w[R_COMP0, c], compression_end)
-        stats[i, S_FINE_STEPS] += 1
+        w[R_STATS + S_FINE_STEPS, c] += 1
         if (
             ok
             and h_fine * KINK_SUBSTEPS > h * (1.0 + 1e-9)
@@ -758,37 +766,50 @@ def _substep_car(w, iw, c, i, step, h, veh, kind, ap, road, spacing, distance0, 
         decay_sub = w[R_AUXD + X_DECAY, c]
         iw[I_CODE, c] = max(iw[I_CODE, c], int(w[R_TMP + T_STATUS, c]))
         depth = _solid_depth(veh, i, w[R_AUXD + X_S, c])
-        stats[i, S_SOLID_MAX] = max(stats[i, S_SOLID_MAX], depth)
+        w[R_STATS + S_SOLID_MAX, c] = max(w[R_STATS + S_SOLID_MAX, c], depth)
         n_left = _substeps(veh, i, kinked, w, c, R_AUXD, z_road, zd_road, h - elapsed,
                            speed[i] / spacing)  # fmt: skip
-    stats[i, S_FINE_STEPS] -= 1  # count the sub-steps beyond one
+    w[R_STATS + S_FINE_STEPS, c] -= 1  # count the sub-steps beyond one
     return finite
 
 
 @numba.njit(inline="always", **_JIT)
-def _accumulate(stats, i, veh, w, c, a_w, h):
-    """Ride statistics of one physics sample of car i (slot c; rectangle rule)."""
-    s = w[R_AUX + X_S, c]
-    a_s = w[R_AUX + X_AS, c]
-    f_t = w[R_AUX + X_FT, c]
-    stats[i, S_TIME] += h
-    stats[i, S_AW2] += a_w * a_w * h
-    stats[i, S_AW4] += a_w * a_w * a_w * a_w * h
-    stats[i, S_AWMAX] = max(stats[i, S_AWMAX], abs(a_w))
-    stats[i, S_AS2] += a_s * a_s * h
-    stats[i, S_S2] += s * s * h
-    stats[i, S_SMAX] = max(stats[i, S_SMAX], abs(s))
-    dynamic = f_t - _static_load(veh, i)
-    stats[i, S_DF2] += dynamic * dynamic * h
-    if f_t <= 0.0:
-        stats[i, S_LIFTOFF] += h
-    in_bump = 1.0 if s < -veh[i, V_BUMP] else 0.0
-    in_rebound = 1.0 if s > veh[i, V_REBOUND] else 0.0
-    stats[i, S_BUMP_HITS] += max(in_bump - stats[i, S_IN_BUMP], 0.0)
-    stats[i, S_REBOUND_HITS] += max(in_rebound - stats[i, S_IN_REBOUND], 0.0)
-    stats[i, S_IN_BUMP] = in_bump
-    stats[i, S_IN_REBOUND] = in_rebound
-    stats[i, S_SOLID_MAX] = max(stats[i, S_SOLID_MAX], _solid_depth(veh, i, s))
+def _accumulate_rows(w, iw, h, count):
+    """Ride statistics (rows R_STATS) of the physics sample of the chunk's running cars
+    (rectangle rule; a vectorized pass, the others' unchanged)."""
+    for c in range(np.uint64(count)):
+        run = iw[I_RUN, c] != 0
+        a_w, s = w[R_AW, c], w[R_AUX + X_S, c]
+        a_s, f_t = w[R_AUX + X_AS, c], w[R_AUX + X_FT, c]
+        bump, rebound = w[R_VEH + V_BUMP, c], w[R_VEH + V_REBOUND, c]
+        static = (w[R_VEH + V_MS, c] + w[R_VEH + V_MU, c]) * w[R_VEH + V_G, c]
+        solid = max(-bump - s, s - rebound) - w[R_VEH + V_SOLID, c]
+        time, aw2 = w[R_STATS + S_TIME, c], w[R_STATS + S_AW2, c]
+        aw4, awmax = w[R_STATS + S_AW4, c], w[R_STATS + S_AWMAX, c]
+        as2, s2, smax = w[R_STATS + S_AS2, c], w[R_STATS + S_S2, c], w[R_STATS + S_SMAX, c]
+        df2, liftoff = w[R_STATS + S_DF2, c], w[R_STATS + S_LIFTOFF, c]
+        bump_hits, rebound_hits = w[R_STATS + S_BUMP_HITS, c], w[R_STATS + S_REBOUND_HITS, c]
+        was_bump, was_rebound = w[R_STATS + S_IN_BUMP, c], w[R_STATS + S_IN_REBOUND, c]
+        solid_max = w[R_STATS + S_SOLID_MAX, c]
+        dynamic = f_t - static
+        in_bump = 1.0 if s < -bump else 0.0
+        in_rebound = 1.0 if s > rebound else 0.0
+        w[R_STATS + S_TIME, c] = time + h if run else time
+        w[R_STATS + S_AW2, c] = aw2 + a_w * a_w * h if run else aw2
+        w[R_STATS + S_AW4, c] = aw4 + a_w * a_w * a_w * a_w * h if run else aw4
+        w[R_STATS + S_AWMAX, c] = max(awmax, abs(a_w)) if run else awmax
+        w[R_STATS + S_AS2, c] = as2 + a_s * a_s * h if run else as2
+        w[R_STATS + S_S2, c] = s2 + s * s * h if run else s2
+        w[R_STATS + S_SMAX, c] = max(smax, abs(s)) if run else smax
+        w[R_STATS + S_DF2, c] = df2 + dynamic * dynamic * h if run else df2
+        w[R_STATS + S_LIFTOFF, c] = liftoff + h if run and f_t <= 0.0 else liftoff
+        bump_hits_new = bump_hits + max(in_bump - was_bump, 0.0)
+        rebound_hits_new = rebound_hits + max(in_rebound - was_rebound, 0.0)
+        w[R_STATS + S_BUMP_HITS, c] = bump_hits_new if run else bump_hits
+        w[R_STATS + S_REBOUND_HITS, c] = rebound_hits_new if run else rebound_hits
+        w[R_STATS + S_IN_BUMP, c] = in_bump if run else was_bump
+        w[R_STATS + S_IN_REBOUND, c] = in_rebound if run else was_rebound
+        w[R_STATS + S_SOLID_MAX, c] = max(solid_max, solid) if run else solid_max
 
 
 @numba.njit(inline="always", **_JIT)
