@@ -20,8 +20,9 @@ from .absorber import N_RSA_PARAMETERS
 from .layout import N_AUX_ALL, N_STATE, N_STATS
 from .quarter_car import N_VEHICLE
 
-#: cars per chunk at most (the row length)
-STRIDE = 16
+#: cars per chunk at most (the row length): 32 runs 4 % faster than 16 at 1024 cars (the
+#: passes' loop overheads), with a work array of 62 kB per chunk
+STRIDE = 32
 N_STAGES = 4  # RK4
 N_TEMPORARIES = 21  # dynamics.T_*
 

@@ -164,11 +164,13 @@ ROAD_SAMPLES_PER_STEP = 0.75
 KINK_SUBSTEPS = 32
 #: The most sub-steps a physics step may take; a configuration that needs more is refused.
 MAX_SUBSTEPS = 256
-#: cars a thread of the kernel advances together (rows of its struct of arrays): 16, or for
-#: a batch smaller than SMALL_BATCH 8, so that a small batch still spreads over the cores
+#: cars a thread of the kernel advances together (rows of its struct of arrays): the widest
+#: chunk (STRIDE) from LARGE_BATCH cars, 16 from SMALL_BATCH, 8 below, so that a small batch
+#: still spreads over the cores
 CHUNK = STRIDE
 SMALL_CHUNK = 8
 SMALL_BATCH = 64
+LARGE_BATCH = 256
 
 _JIT = {"cache": True, "error_model": "numpy"}
 
@@ -347,7 +349,9 @@ MECHANICAL = (ZS, ZU, VS, VU, CURRENT, ZN, VN)
 @numba.njit(inline="always", **_JIT)
 def chunk_width(n_cars):
     """The cars of a chunk for a batch of ``n_cars``."""
-    return SMALL_CHUNK if n_cars < SMALL_BATCH else CHUNK
+    if n_cars < SMALL_BATCH:
+        return SMALL_CHUNK
+    return 16 if n_cars < LARGE_BATCH else CHUNK
 
 
 @numba.njit(inline="always", **_JIT)
