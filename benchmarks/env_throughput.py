@@ -1,5 +1,6 @@
 """Environment steps per second: the single env against Gymnasium's Pendulum-v1 in the same
-run, the native vector env at N = 1024, and the SB3 adapter against DummyVecEnv at N = 16.
+run (unwrapped, and through gym.make), the native vector env at N = 1024, and the SB3 adapter
+against DummyVecEnv at N = 16.
 
     python benchmarks/env_throughput.py [--repeats 5] [--json]
 
@@ -59,6 +60,14 @@ def main() -> None:
     rows["single Pendulum-v1"] = single(
         lambda: gym.make("Pendulum-v1").unwrapped, 5000, args.repeats
     )
+    # as users make them: gym.make's wrappers (Pendulum's time limit among them) included
+    rows["gym.make QuarterCarRSA-v0"] = single(
+        lambda: gym.make("regen_suspension/QuarterCarRSA-v0"), 5000, args.repeats
+    )
+    rows["gym.make QuarterCarRSA-v1"] = single(
+        lambda: gym.make("regen_suspension/QuarterCarRSA-v1"), 5000, args.repeats
+    )
+    rows["gym.make Pendulum-v1"] = single(lambda: gym.make("Pendulum-v1"), 5000, args.repeats)
 
     venv = QuarterCarRSAVectorEnv(1024)
     venv.reset(seed=0)
@@ -81,7 +90,7 @@ def main() -> None:
         step()
         rows[name] = rate(step, 500, args.repeats, 16)
 
-    single_ratio = rows["single QuarterCarRSA-v0"][0] / rows["single Pendulum-v1"][0]
+    single_ratio = rows["gym.make QuarterCarRSA-v0"][0] / rows["gym.make Pendulum-v1"][0]
     sb3_ratio = rows["SB3 adapter N=16"][0] / rows["DummyVecEnv N=16"][0]
     meta = {"version": __version__, "git_commit": git_commit()}
     if args.json:
@@ -95,7 +104,8 @@ def main() -> None:
     for name, (best, median) in rows.items():
         print(f"{name:<26} best {best:>10.0f} env-steps/s   median {median:>10.0f}")
     print(
-        f"single env / Pendulum-v1: {single_ratio:.3f};  SB3 adapter / DummyVecEnv: {sb3_ratio:.2f}"
+        f"single env / Pendulum-v1 (both through gym.make): {single_ratio:.3f};  "
+        f"SB3 adapter / DummyVecEnv: {sb3_ratio:.2f}"
     )
 
 

@@ -8,8 +8,11 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 from kernel_reference import REFERENCE, all_cases
+
+from regen_suspension.physics.layout import S_FINE_STEPS
 
 RECORDED = json.loads(REFERENCE.read_text())
 
@@ -29,3 +32,30 @@ def test_the_set_covers_what_it_claims():
 def test_bit_identical_to_the_reference(name, run):
     digest, summary = run()
     assert {"hash": digest, **summary} == RECORDED[name]
+
+
+def test_a_cars_results_do_not_depend_on_its_chunk():
+    """The same seven cars (three absorbers' worth of states: rough roads, stops, sub-steps,
+    open circuit) alone, and at the head of batches of 100 and 300 cars (chunks of 8, 16 and
+    32 cars, the serial and the parallel kernel) end in the same bits."""
+    from regen_suspension.physics.presets import vehicle_scale_rsa
+    from regen_suspension.physics.road import IsoRoad
+    from regen_suspension.physics.simulator import QuarterCarSimulator
+
+    rsa = vehicle_scale_rsa()
+    rng = np.random.default_rng(5)
+    classes, speeds = "CDEFGHE", (10.0, 20.0, 30.0, 40.0, 15.0, 25.0, 35.0)
+    roads = [IsoRoad(road_class=c).profile(45.0, rng) for c in classes]
+    loads = np.array([0.0, 1.0, 3.0, 10.0, 40.0, np.inf, 2.0])
+    outcomes = []
+    for n in (7, 100, 300):
+        sim = QuarterCarSimulator(rsa.absorber, installation=rsa.installation)
+        picks = [k % 7 for k in range(n)]
+        sim.reset([roads[k] for k in picks], np.array([speeds[k] for k in picks]))
+        for _ in range(100):
+            sim.step(loads[picks], freeze_failed=True)
+        outcomes.append([a[:7].copy() for a in (sim.y, sim.stats, sim.sensors, sim.wk_state)])
+        assert np.sum(sim.stats[:7, S_FINE_STEPS]) > 0  # the cars took sub-steps
+    for other in outcomes[1:]:
+        for alone, batched in zip(outcomes[0], other, strict=True):
+            assert np.array_equal(alone.view(np.int64), batched.view(np.int64))

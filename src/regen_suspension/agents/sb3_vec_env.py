@@ -131,8 +131,8 @@ class QuarterCarSB3VecEnv(VecEnv):
                 self.reset_infos[i] = out[i]
                 out[i] = finals[i]
                 out[i]["terminal_observation"] = infos["final_obs"][i]
-        for info, end, cut in zip(out, terminated.tolist(), truncated.tolist(), strict=True):
-            info["TimeLimit.truncated"] = cut and not end
+        for info, cut in zip(out, (truncated & ~terminated).tolist(), strict=True):
+            info["TimeLimit.truncated"] = cut
         return obs, rewards.astype(np.float32), done, out
 
     def close(self) -> None:
@@ -176,12 +176,22 @@ def unbatch_infos(
 ) -> list[dict[str, Any]]:
     """Per-env info dicts from Gymnasium's vector infos (a dict of arrays with ``_key`` masks,
     nested for dict values): what each single env returned, in Python types."""
-    out: list[dict[str, Any]] = [{} for _ in range(num_envs)]
+    keys, columns, partial = [], [], []
     for key, value in infos.items():
         if key.startswith("_") or key in skip:
             continue
-        present = infos[f"_{key}"].tolist()
+        present = infos[f"_{key}"]
         items = unbatch_infos(value, num_envs, ()) if isinstance(value, Mapping) else value.tolist()
+        if present.all():  # every step's keys: the dicts are built at once, a row each
+            keys.append(key)
+            columns.append(items)
+        else:
+            partial.append((key, items, present.tolist()))
+    if keys:
+        out = [dict(zip(keys, row, strict=True)) for row in zip(*columns, strict=True)]
+    else:
+        out = [{} for _ in range(num_envs)]
+    for key, items, present in partial:
         for info, item, here in zip(out, items, present, strict=True):
             if here:
                 info[key] = item

@@ -23,6 +23,7 @@ from typing import Annotated, Literal
 
 import numba
 import numpy as np
+import scipy.fft
 from pydantic import AfterValidator, Field, field_validator, model_validator
 
 from ..config import FrozenModel
@@ -230,7 +231,10 @@ class IsoRoad(FrozenModel):
         check_road_samples(points + 1, length_m, ds)
         elevation = np.empty(points + 1)  # the result; its first half holds the phases first
         spectrum = self._spectrum(points, ds, rng, elevation[: points // 2 + 1])
-        np.fft.irfft(spectrum, n=points, out=elevation[:points])
+        if points <= FAST_FFT_MAX_POINTS:  # an episode's road: the reset's cost
+            elevation[:points] = scipy.fft.irfft(spectrum, n=points)
+        else:  # a long road: its memory (in place)
+            np.fft.irfft(spectrum, n=points, out=elevation[:points])
         del spectrum
         elevation[points] = elevation[0]  # close the period: length = points ds
         return RoadProfile(ds, elevation, self.model_dump(mode="json"))
@@ -393,6 +397,14 @@ def _check_grid(length_m: float, spacing_m: float) -> None:
     # the sample count must be computable before it is checked against the memory limit
     if not math.isfinite(length_m / spacing_m):
         raise ValueError(f"road length_m={length_m} is not finite in samples of {spacing_m} m")
+
+
+#: Up to this FFT length a road is transformed by scipy's pocketfft, which gives numpy's bits
+#: (checked over 200 lengths to 2 M) 2-3x faster on lengths with a large prime factor (an
+#: episode's road, 17 022 = 2 x 3 x 2837 samples: 0.7 against 2.1 ms) but into a temporary;
+#: longer roads go in place through numpy's, which keeps the memory bound of
+#: ``limits.ROAD_GENERATION_BYTES_PER_SAMPLE``.
+FAST_FFT_MAX_POINTS = 1 << 18
 
 
 def _fft_points(length_m: float, spacing_m: float) -> int:
