@@ -176,13 +176,13 @@ class QuarterCarRSAEnv(gym.Env):
         reward, terms, terminated, truncated, clipped, load = self.task.step(action, copy=False)
         done_by_failure, done_by_time = bool(terminated[0]), bool(truncated[0])
         self._needs_reset = done_by_failure or done_by_time
-        row = terms[0]
+        comfort, energy, travel, end_stop, road_holding = terms[0].tolist()  # Python floats
         info = {
-            "reward_comfort": float(row[0]),
-            "reward_energy": float(row[1]),
-            "reward_travel": float(row[2]),
-            "reward_end_stop": float(row[3]),
-            "reward_road_holding": float(row[4]),
+            "reward_comfort": comfort,
+            "reward_energy": energy,
+            "reward_travel": travel,
+            "reward_end_stop": end_stop,
+            "reward_road_holding": road_holding,
             "action_clipped": bool(clipped[0]),
             "load_resistance_ohm": float(load[0]),
             "episode_time_s": float(self.task.episode_time_s[0]),
