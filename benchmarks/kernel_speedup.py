@@ -2,14 +2,17 @@
 environments, the two trees alternating round by round (the host is shared: a slow spell then
 hits both), each measurement in its own process with its own numba cache.
 
-    python benchmarks/kernel_speedup.py [--against 903ec1e] [--rounds 3] [--json OUT]
+    python benchmarks/kernel_speedup.py [--against 903ec1e] [--rounds 3] [--repeats 3]
+                                        [--json OUT]
 
-Each round runs ``benchmarks/simulator_throughput.py --json --repeats 1`` and
-``benchmarks/env_throughput.py --json --repeats 1`` of each tree with that tree's sources (the
-earlier commit's scripts from ``git archive``: its own measurement of its own code). Reported
+Each round runs ``benchmarks/simulator_throughput.py --json --repeats N`` and
+``benchmarks/env_throughput.py --json --repeats N`` of each tree with that tree's sources (the
+earlier commit's files from ``git archive``: its own measurement of its own code). Reported
 per case: best and median over the rounds of each tree, the spread ((max - min) / median),
-and the ratios of the bests and of the medians. The first round also compiles each tree's
-kernels (outside the timed part of the scripts).
+and the ratios of the bests and of the medians (each script's figure is the best of its own
+repeats: the first timed run of a case can be 40 % slow on this host, the second core
+waking after the single-car cases). The first round also compiles each tree's kernels
+(outside the timed part of the scripts).
 """
 
 from __future__ import annotations
@@ -31,19 +34,19 @@ SCRIPTS = ("simulator_throughput.py", "env_throughput.py")
 
 
 def export_tree(commit: str, into: Path) -> Path:
-    """The commit's ``src`` and ``benchmarks`` in ``into`` (no checkout, no worktree)."""
-    archive = subprocess.run(["git", "-C", str(ROOT), "archive", commit, "src", "benchmarks"],
-                             check=True, capture_output=True).stdout  # fmt: skip
+    """The commit's files in ``into`` (no checkout, no worktree; its specs and data too)."""
+    archive = subprocess.run(["git", "-C", str(ROOT), "archive", commit], check=True,
+                             capture_output=True).stdout  # fmt: skip
     with tarfile.open(fileobj=BytesIO(archive)) as tar:
         tar.extractall(into, filter="data")
     return into
 
 
-def measure(tree: Path, script: str) -> dict[str, float]:
+def measure(tree: Path, script: str, repeats: int) -> dict[str, float]:
     """{case: rate} of one run of a tree's script with the tree's sources."""
     env = {**os.environ, "PYTHONPATH": str(tree / "src"), "PYTHONWARNINGS": "ignore"}
     out = subprocess.run([sys.executable, str(tree / "benchmarks" / script), "--json",
-                          "--repeats", "1"], check=True, capture_output=True, text=True,
+                          "--repeats", str(repeats)], check=True, capture_output=True, text=True,
                          env=env, cwd=tree).stdout  # fmt: skip
     data = json.loads(out)
     if "results" in data:  # simulator_throughput
@@ -62,6 +65,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--against", default="903ec1e", help="the earlier commit")
     parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--repeats", type=int, default=3, help="each script's own repeats")
     parser.add_argument("--json", type=Path, help="write the results here too")
     args = parser.parse_args()
     runs: dict[str, dict[str, list[float]]] = {"now": {}, "before": {}}
@@ -70,7 +74,7 @@ def main() -> None:
         for round_ in range(args.rounds):
             for name, tree in trees.items():
                 for script in SCRIPTS:
-                    for case, rate in measure(tree, script).items():
+                    for case, rate in measure(tree, script, args.repeats).items():
                         runs[name].setdefault(case, []).append(rate)
             print(f"round {round_ + 1} of {args.rounds} done", file=sys.stderr)
     rows = []
@@ -81,7 +85,8 @@ def main() -> None:
             row["ratio_best"] = row["now"]["best"] / row["before"]["best"]
             row["ratio_median"] = row["now"]["median"] / row["before"]["median"]
         rows.append(row)
-    meta = {"against": args.against, "rounds": args.rounds, "python": platform.python_version(),
+    meta = {"against": args.against, "rounds": args.rounds, "repeats": args.repeats,
+            "python": platform.python_version(),
             "machine": platform.machine(), "processor": platform.processor(),
             "cpus": os.cpu_count()}  # fmt: skip
     if args.json:

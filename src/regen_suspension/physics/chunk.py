@@ -67,6 +67,12 @@ def rows(w):
 
 
 @numba.njit(inline="always", cache=True, error_model="numpy")
+def int_rows(iw):
+    """The integer rows (N_IROWS x STRIDE, C order) with constant shape and strides."""
+    return np.lib.stride_tricks.as_strided(iw, shape=(N_IROWS, STRIDE), strides=(8 * STRIDE, 8))
+
+
+@numba.njit(inline="always", cache=True, error_model="numpy")
 def parameter_tuple(ap):
     """The absorber's kernel parameters as a tuple: values, not memory the passes write, so
     that the compiler hoists them and their branches out of the passes."""

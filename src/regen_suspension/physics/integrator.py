@@ -60,6 +60,7 @@ from .chunk import (
     R_YSTART,
     R_YSUB,
     STRIDE,
+    int_rows,
     rows,
 )
 from .dynamics import (
@@ -346,6 +347,14 @@ def etd_coefficients(decay, h, out, col):
 MECHANICAL = (ZS, ZU, VS, VU, CURRENT, ZN, VN)
 
 
+def work_arrays(n_cars: int) -> tuple[np.ndarray, np.ndarray]:
+    """The kernel's work arrays for a batch of ``n_cars``: (float rows, integer rows) per
+    chunk (:mod:`.chunk`)."""
+    width = chunk_width(n_cars)
+    n_chunks = max((n_cars + width - 1) // width, 1)
+    return np.empty((n_chunks, N_ROWS, STRIDE)), np.zeros((n_chunks, N_IROWS, STRIDE), np.int64)
+
+
 @numba.njit(inline="always", **_JIT)
 def chunk_width(n_cars):
     """The cars of a chunk for a batch of ``n_cars``."""
@@ -550,14 +559,16 @@ def _solid_depth(veh, i, s):
 
 def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a, rk_b, rk_c,
                   wk_blocks, wk_b, wk_c, wk_d, wk_state, stats, battery, battery_params, status,
-                  sensors, command, n_sub, trace, record):  # fmt: skip
+                  sensors, work, iwork, command, n_sub, trace, record):  # fmt: skip
     """Advance every running car by ``n_sub`` physics steps. Cars are taken in chunks, the
     chunks in parallel in the batched variant. A chunk's quantities are rows over its cars
     (:mod:`.chunk`), and each stage is evaluated pass by pass over all its cars (those that
     take sub-steps or failed too: what they compute there is discarded), so that the
     processor overlaps their arithmetic and vectorizes it; a car that needs sub-steps then
     takes them alone. Every car's arithmetic is the same, in the same order, whatever its
-    chunk, its neighbours or the thread."""
+    chunk, its neighbours or the thread. ``work`` and ``iwork`` (:func:`work_arrays`) are the
+    chunks' work arrays, allocated once per batch: allocating them per call cost page faults
+    and, for one car, a tenth of the call."""
     n_cars = y.shape[0]
     stages = rk_b.shape[0]
     inductive = kind == RSA_KIND and ap[A_IND] > 0.0
@@ -567,9 +578,11 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
     for chunk in numba.prange(n_chunks):
         first = chunk * width
         count = min(first + width, n_cars) - first
-        w = rows(np.empty((N_ROWS, STRIDE)))
-        iw = np.zeros((N_IROWS, STRIDE), dtype=np.int64)
+        w = rows(work[chunk])
+        iw = int_rows(iwork[chunk])
         for c in range(count):
+            for j in range(N_IROWS):
+                iw[j, c] = 0
             i = first + c
             for j in range(N_STATE):
                 w[R_Y + j, c] = y[i, j]
@@ -871,4 +884,5 @@ __all__ = [
     "phi_functions",
     "stiffest_rate",
     "substeps_for",
+    "work_arrays",
 ]

@@ -40,6 +40,7 @@ from .integrator import (
     energies,
     stiffest_rate,
     substeps_for,
+    work_arrays,
 )
 from .layout import (  # noqa: F401  (re-exported: the layout is part of this module's API)
     B_CURTAILED,
@@ -601,7 +602,7 @@ class QuarterCarSimulator:
             self.y, self.veh, self.kind, self.absorber_params, self.road, self.spacing,
             self.distance0, self.speed, self.car_time, self.config.physics_step_s, rk_a, rk_b,
             rk_c, wk.blocks, wk.b, wk.c, wk.d, self.wk_state, self.stats, self.battery_state,
-            self._battery_params, self.status, self.sensors,
+            self._battery_params, self.status, self.sensors, *work_arrays(self.n_cars),
         )  # fmt: skip
 
     def failure_reason(self, car: int) -> str | None:
