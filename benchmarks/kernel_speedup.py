@@ -29,6 +29,9 @@ import tempfile
 from io import BytesIO
 from pathlib import Path
 
+from regen_suspension import __version__
+from regen_suspension.provenance import git_commit
+
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPTS = ("simulator_throughput.py", "env_throughput.py")
 
@@ -53,6 +56,13 @@ def measure(tree: Path, script: str, repeats: int) -> dict[str, float]:
         return {f"sim {r['absorber']} x{r['cars']} (car-s/s)": r["best_car_s_per_s"]
                 for r in data["results"]}  # fmt: skip
     return {f"env {k} (steps/s)": v["best"] for k, v in data["steps_per_s"].items()}
+
+
+def cpu_model() -> str:
+    for line in Path("/proc/cpuinfo").read_text().splitlines():
+        if line.startswith("model name"):
+            return line.split(":", 1)[1].strip()
+    return platform.processor()
 
 
 def summary(values: list[float]) -> dict[str, float]:
@@ -85,10 +95,10 @@ def main() -> None:
             row["ratio_best"] = row["now"]["best"] / row["before"]["best"]
             row["ratio_median"] = row["now"]["median"] / row["before"]["median"]
         rows.append(row)
-    meta = {"against": args.against, "rounds": args.rounds, "repeats": args.repeats,
+    meta = {"against": args.against, "commit": git_commit(), "version": __version__,
+            "rounds": args.rounds, "repeats": args.repeats, "cpu": cpu_model(),
             "python": platform.python_version(),
-            "machine": platform.machine(), "processor": platform.processor(),
-            "cpus": os.cpu_count()}  # fmt: skip
+            "machine": platform.machine(), "cpus": os.cpu_count()}  # fmt: skip
     if args.json:
         args.json.write_text(json.dumps({"rows": rows, "meta": meta}, indent=1) + "\n")
     print(f"this tree against {args.against}, {args.rounds} alternating rounds")
