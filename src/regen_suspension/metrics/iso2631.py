@@ -122,6 +122,11 @@ def _modal_form(a, b, c):
     return np.array(blocks), np.linalg.solve(t, b), c @ t
 
 
+#: complex pole pairs of the W_k cascade (band limits and weighting): its order is twice that,
+#: fixed, which lets the kernel's W_k pass unroll the blocks and vectorize across the cars
+WK_PAIRS = 4
+
+
 def wk_discrete(sample_rate_hz: float) -> DiscreteFilter:
     """W_k discretised with a zero-order hold at ``sample_rate_hz``."""
     from scipy.signal import cont2discrete
@@ -133,6 +138,7 @@ def wk_discrete(sample_rate_hz: float) -> DiscreteFilter:
     a, b, c, d = _cascade_state_space()
     ad, bd, cd, dd, _ = cont2discrete((a, b, c, np.array([[d]])), 1.0 / sample_rate_hz, "zoh")
     blocks, b_modal, c_modal = _modal_form(ad, bd[:, 0], cd[0])
+    assert blocks.shape == (WK_PAIRS, 2, 2)  # the cascade's, whatever the sample rate
     return DiscreteFilter(
         np.ascontiguousarray(blocks), np.ascontiguousarray(b_modal),
         np.ascontiguousarray(c_modal), float(dd[0, 0]), float(sample_rate_hz),

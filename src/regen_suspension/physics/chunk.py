@@ -16,6 +16,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from ..metrics.iso2631 import WK_PAIRS
 from .absorber import N_RSA_PARAMETERS
 from .layout import N_AUX_ALL, N_STATE, N_STATS
 from .quarter_car import N_VEHICLE
@@ -50,7 +51,9 @@ R_CMD = R_TOTAL + 1  # the absorber's command
 R_VEH = R_CMD + 1  # the vehicles' kernel parameters (N_VEHICLE rows, layout V_*)
 R_STATS = R_VEH + N_VEHICLE  # the running statistics (N_STATS rows, layout S_*)
 R_AW = R_STATS + N_STATS  # the W_k-weighted body acceleration of the physics sample
-R_TMP = R_AW + 1  # the right-hand side's temporaries
+R_WK = R_AW + 1  # the W_k filter's state (2 WK_PAIRS rows)
+R_WKOLD = R_WK + 2 * WK_PAIRS  # before the sample (kept by the cars that do not run)
+R_TMP = R_WKOLD + 2 * WK_PAIRS  # the right-hand side's temporaries
 N_ROWS = R_TMP + N_TEMPORARIES
 
 # integer rows: running, running without sub-steps, status code, sub-steps, the force laws'

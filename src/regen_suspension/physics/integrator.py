@@ -22,7 +22,7 @@ import types
 import numba
 import numpy as np
 
-from ..metrics.iso2631 import filter_step
+from ..metrics.iso2631 import WK_PAIRS, filter_step
 from .absorber import A_IND, RSA_KIND
 from .chunk import (
     I_BRANCHES,
@@ -54,6 +54,8 @@ from .chunk import (
     R_TOTAL,
     R_VEH,
     R_WHEEL,
+    R_WK,
+    R_WKOLD,
     R_WSTART,
     R_Y,
     R_YST,
@@ -591,6 +593,8 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
                 w[R_VEH + j, c] = veh[i, j]
             for j in range(N_STATS):
                 w[R_STATS + j, c] = stats[i, j]
+            for j in range(2 * WK_PAIRS):
+                w[R_WK + j, c] = wk_state[i, j]
             for j in range(N_STATE):  # read by the passes before a failed car's stage 0
                 w[R_K0 + j, c] = 0.0
                 w[R_DY + j, c] = 0.0
@@ -623,17 +627,19 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
                 w[R_WSTART, c], w[R_WSTART + 1, c] = w[R_WHEEL, c], w[R_WHEEL + 1, c]
                 iw[I_CODE_START, c] = iw[I_CODE, c]
                 iw[I_BRANCHES, c] = _branches(veh, i, kinked, w, c, z_road, zd_road)
-                a_w = filter_step(wk_blocks, wk_b, wk_c, wk_d, wk_state, i, w[R_AUX + X_AS, c])
-                w[R_AW, c] = a_w
-                if record:
-                    _record(trace[i, step], t0[i] + step * h, w, c, a_w)
                 fine = _substeps(veh, i, kinked, w, c, R_AUX, z_road, zd_road, h,
                                  speed[i] / spacing)  # fmt: skip
                 iw[I_FINE, c] = fine
                 iw[I_FAST, c] = 1 if fine == 1 else 0
                 if inductive:
                     etd_coefficients(w[R_AUX + X_DECAY, c], h / fine, w[R_ETD:], c)
+            _weight_rows(w, iw, wk_blocks, wk_b, wk_c, wk_d, count)
             _accumulate_rows(w, iw, h, count)
+            if record:
+                for c in range(count):
+                    if iw[I_RUN, c] != 0:
+                        i = first + c
+                        _record(trace[i, step], t0[i] + step * h, w, c, w[R_AW, c])
             # the remaining stages, pass by pass over the chunk
             for st in range(1, stages):
                 for c in range(np.uint64(count)):
@@ -707,6 +713,8 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
                 y[i, j] = w[R_Y + j, c]
             for j in range(N_STATS):
                 stats[i, j] = w[R_STATS + j, c]
+            for j in range(2 * WK_PAIRS):
+                wk_state[i, j] = w[R_WK + j, c]
             t0[i] = t0[i] + iw[I_DONE, c] * h  # a failed car's clock stops at its last state
     worst = 0
     for i in range(n_cars):
@@ -788,6 +796,25 @@ def _substep_car(w, iw, c, i, step, h, veh, kind, ap, road, spacing, distance0, 
                            speed[i] / spacing)  # fmt: skip
     w[R_STATS + S_FINE_STEPS, c] -= 1  # count the sub-steps beyond one
     return finite
+
+
+@numba.njit(inline="always", **_JIT)
+def _weight_rows(w, iw, blocks, b, c_out, d, count):
+    """The W_k-weighted body acceleration of the physics sample (row R_AW) of the chunk's
+    cars, their filter states (rows R_WK) advanced, the cars that do not run keeping theirs:
+    a vectorized pass, the filter's blocks unrolled (its order a constant)."""
+    blocks = np.lib.stride_tricks.as_strided(blocks, shape=(WK_PAIRS, 2, 2),
+                                             strides=(32, 16, 8))  # fmt: skip
+    b = np.lib.stride_tricks.as_strided(b, shape=(2 * WK_PAIRS,), strides=(8,))
+    c_out = np.lib.stride_tricks.as_strided(c_out, shape=(2 * WK_PAIRS,), strides=(8,))
+    _copy_rows(w, R_WKOLD, R_WK, 2 * WK_PAIRS, count)
+    state = w[R_WK : R_WK + 2 * WK_PAIRS].T  # state[car, k]
+    for c in range(np.uint64(count)):
+        w[R_AW, c] = filter_step(blocks, b, c_out, d, state, c, w[R_AUX + X_AS, c])
+    for j in range(2 * WK_PAIRS):
+        for c in range(np.uint64(count)):
+            if iw[I_RUN, c] == 0:
+                w[R_WK + j, c] = w[R_WKOLD + j, c]
 
 
 @numba.njit(inline="always", **_JIT)
