@@ -14,6 +14,7 @@ from regen_suspension.physics.road import (
     BumpRoad,
     IsoRoad,
     MeasuredRoad,
+    RoadProfile,
     SineRoad,
     StepRoad,
     class_gd_n0,
@@ -242,3 +243,12 @@ def test_both_fft_paths_draw_the_same_road(monkeypatch):
         in_place = IsoRoad(road_class="D").profile(length, np.random.default_rng(3))
         monkeypatch.undo()
         assert np.array_equal(fast.elevation_m.view(np.int64), in_place.elevation_m.view(np.int64))
+
+
+def test_a_strided_profile_samples_as_its_copy():
+    """A profile that is a strided view (every other sample) samples as its contiguous copy
+    (the compiled sampler indexes rows of a 2-D array; a strided row is copied first)."""
+    strided = np.sin(np.arange(400.0) * 0.1)[::2]
+    view, copy = RoadProfile(0.1, strided, {}), RoadProfile(0.1, strided.copy(), {})
+    points = [1.0, 3.3, 19.85]
+    assert np.array_equal(view.elevation_at(points), copy.elevation_at(points))

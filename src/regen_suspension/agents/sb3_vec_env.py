@@ -176,23 +176,21 @@ def unbatch_infos(
 ) -> list[dict[str, Any]]:
     """Per-env info dicts from Gymnasium's vector infos (a dict of arrays with ``_key`` masks,
     nested for dict values): what each single env returned, in Python types."""
-    keys, columns, partial = [], [], []
+    entries = []  # (key, per-env items, per-env presence or None: everywhere), in key order
     for key, value in infos.items():
         if key.startswith("_") or key in skip:
             continue
         present = infos[f"_{key}"]
         items = unbatch_infos(value, num_envs, ()) if isinstance(value, Mapping) else value.tolist()
-        if present.all():  # every step's keys: the dicts are built at once, a row each
-            keys.append(key)
-            columns.append(items)
-        else:
-            partial.append((key, items, present.tolist()))
-    if keys:
-        out = [dict(zip(keys, row, strict=True)) for row in zip(*columns, strict=True)]
-    else:
-        out = [{} for _ in range(num_envs)]
-    for key, items, present in partial:
-        for info, item, here in zip(out, items, present, strict=True):
-            if here:
+        entries.append((key, items, None if present.all() else present.tolist()))
+    if all(present is None for _, _, present in entries):  # every step: a row a dict at once
+        keys = [key for key, _, _ in entries]
+        columns = [items for _, items, _ in entries]
+        return [dict(zip(keys, row, strict=True)) for row in zip(*columns, strict=True)] if keys \
+            else [{} for _ in range(num_envs)]  # fmt: skip
+    out: list[dict[str, Any]] = [{} for _ in range(num_envs)]
+    for key, items, present in entries:
+        for env, (info, item) in enumerate(zip(out, items, strict=True)):
+            if present is None or present[env]:
                 info[key] = item
     return out

@@ -26,6 +26,7 @@ from .absorber import (
     A_VSWITCH,
     A_XMAX,
     A_XMIN,
+    N_RSA_PARAMETERS,
     RSA_KIND,
     rsa_port,
     smoothed_sign,
@@ -433,6 +434,8 @@ def rhs_batch(y, veh, kind, ap, command, z_road, zd_road):
     aux = np.empty((n, N_AUX_ALL))
     status = np.empty(n, dtype=np.int64)
     w = np.empty((N_ROWS, STRIDE))
+    params = np.zeros(max(ap.shape[0], N_RSA_PARAMETERS))  # the kernel reads a fixed length
+    params[: ap.shape[0]] = ap
     for first in range(0, n, STRIDE):
         count = min(STRIDE, n - first)
         for c in range(count):
@@ -444,7 +447,7 @@ def rhs_batch(y, veh, kind, ap, command, z_road, zd_road):
             w[R_CMD, c] = command[i]
             w[R_ROAD, c] = z_road[i]
             w[R_ROAD + 1, c] = zd_road[i]
-        rhs_slots(w, 0, count, kind, ap)
+        rhs_slots(w, 0, count, kind, params)
         for c in range(count):
             i = first + c
             for j in range(n_state):

@@ -201,7 +201,8 @@ def _stiffest_rate(veh, i, s, sd, sdd, inertance, damping, h):
 @numba.njit(**_JIT)
 def stiffest_rate(veh, s, sd, sdd, inertance, damping, h):
     """:func:`_stiffest_rate` of one car's parameter vector ``veh`` (layout ``V_*``)."""
-    return _stiffest_rate(veh.reshape((1, veh.shape[0])), 0, s, sd, sdd, inertance, damping, h)
+    cars = np.ascontiguousarray(veh).reshape((1, veh.shape[0]))
+    return _stiffest_rate(cars, 0, s, sd, sdd, inertance, damping, h)
 
 
 @numba.njit(inline="always", **_JIT)
@@ -548,15 +549,10 @@ def _wheel_add(w, c, weight, force, wheel_speed):
 
 
 @numba.njit(inline="always", **_JIT)
-def _static_load(veh, i):
-    """(m_s + m_u) g (N): car i's tyre static load."""
-    return (veh[i, V_MS] + veh[i, V_MU]) * veh[i, V_G]
-
-
-@numba.njit(inline="always", **_JIT)
-def _solid_depth(veh, i, s):
-    """How far the deflection s (m) is into a stop's solid contact (m; <= 0: not solid)."""
-    return max(-veh[i, V_BUMP] - s, s - veh[i, V_REBOUND]) - veh[i, V_SOLID]
+def _solid_depth(bump, rebound, solid, s):
+    """How far the deflection s (m) is into a stop's solid contact (m; <= 0: not solid), for
+    the stops' travels and solid penetration (m)."""
+    return max(-bump - s, s - rebound) - solid
 
 
 def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a, rk_b, rk_c,
@@ -679,8 +675,8 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
                                              w[R_ETD:], c)  # fmt: skip
                 if iw[I_FINE, c] != 1:
                     finite = _substep_car(w, iw, c, i, step, h, veh, kind, ap, road, spacing,
-                                          distance0, speed, t0, rk_a, rk_b, rk_c, stats,
-                                          inductive, kinked)  # fmt: skip
+                                          distance0, speed, t0, rk_a, rk_b, rk_c, inductive,
+                                          kinked)  # fmt: skip
                 if not finite:
                     iw[I_CODE, c] = FAILURE_NONFINITE
                 if iw[I_CODE, c] != 0:  # keep the last valid state; stop this car here
@@ -724,7 +720,7 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
 
 @numba.njit(**_JIT)
 def _substep_car(w, iw, c, i, step, h, veh, kind, ap, road, spacing, distance0, speed, t0,
-                 rk_a, rk_b, rk_c, stats, inductive, kinked):  # fmt: skip
+                 rk_a, rk_b, rk_c, inductive, kinked):  # fmt: skip
     """Car i's (slot c's) physics step in ``iw[I_FINE, c]`` sub-steps from its stage 0, each
     sized from its own start; a kink crossed unforeseen redoes the sub-step finer. Returns
     whether the state stayed finite. The chunk's passes ran over this car too: its wheel
@@ -790,7 +786,8 @@ def _substep_car(w, iw, c, i, step, h, veh, kind, ap, road, spacing, distance0, 
         iw[I_BRANCHES, c] = _branches(veh, i, kinked, w, c, z_road, zd_road)
         decay_sub = w[R_AUXD + X_DECAY, c]
         iw[I_CODE, c] = max(iw[I_CODE, c], int(w[R_TMP + T_STATUS, c]))
-        depth = _solid_depth(veh, i, w[R_AUXD + X_S, c])
+        depth = _solid_depth(veh[i, V_BUMP], veh[i, V_REBOUND], veh[i, V_SOLID],
+                             w[R_AUXD + X_S, c])  # fmt: skip
         w[R_STATS + S_SOLID_MAX, c] = max(w[R_STATS + S_SOLID_MAX, c], depth)
         n_left = _substeps(veh, i, kinked, w, c, R_AUXD, z_road, zd_road, h - elapsed,
                            speed[i] / spacing)  # fmt: skip
@@ -826,8 +823,8 @@ def _accumulate_rows(w, iw, h, count):
         a_w, s = w[R_AW, c], w[R_AUX + X_S, c]
         a_s, f_t = w[R_AUX + X_AS, c], w[R_AUX + X_FT, c]
         bump, rebound = w[R_VEH + V_BUMP, c], w[R_VEH + V_REBOUND, c]
-        static = (w[R_VEH + V_MS, c] + w[R_VEH + V_MU, c]) * w[R_VEH + V_G, c]
-        solid = max(-bump - s, s - rebound) - w[R_VEH + V_SOLID, c]
+        static = (w[R_VEH + V_MS, c] + w[R_VEH + V_MU, c]) * w[R_VEH + V_G, c]  # (m_s + m_u) g
+        solid = _solid_depth(bump, rebound, w[R_VEH + V_SOLID, c], s)
         time, aw2 = w[R_STATS + S_TIME, c], w[R_STATS + S_AW2, c]
         aw4, awmax = w[R_STATS + S_AW4, c], w[R_STATS + S_AWMAX, c]
         as2, s2, smax = w[R_STATS + S_AS2, c], w[R_STATS + S_S2, c], w[R_STATS + S_SMAX, c]

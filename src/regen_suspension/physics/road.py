@@ -96,8 +96,9 @@ def road_sample_row(roads, i, spacing, distance):
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
 def road_sample(profile, spacing, distance):
-    """:func:`road_sample_row` of a single profile (1-D)."""
-    return road_sample_row(profile.reshape((1, profile.shape[0])), 0, spacing, distance)
+    """:func:`road_sample_row` of a single profile (1-D; a strided one is copied)."""
+    row = np.ascontiguousarray(profile).reshape((1, profile.shape[0]))
+    return road_sample_row(row, 0, spacing, distance)
 
 
 @numba.njit(cache=True, error_model="numpy")
