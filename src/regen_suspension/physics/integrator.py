@@ -48,6 +48,8 @@ from .chunk import (
     R_IOLD,
     R_K0,
     R_KI,
+    R_ONE,
+    R_RATE,
     R_ROAD,
     R_STATS,
     R_TMP,
@@ -266,13 +268,12 @@ def _reversal_substeps(kinked, mr, sd, sdd, h):
 
 
 @numba.njit(inline="always", **_JIT)
-def _substeps(veh, i, kinked, w, c, r_aux, z_road, zd_road, h, road_rate):
-    """Sub-steps of the (rest of a) physics step h (s) of car i (slot c) from a stage-0
-    evaluation (auxiliary outputs from row ``r_aux``): by the local rates
-    (:func:`stiffest_rate`), the road samples passed, and at least KINK_SUBSTEPS when the tyre
-    lands or lifts off, a stop engages or releases, or the absorber's kinked force reverses
-    (:func:`_reversal_substeps`) within it (a stiffness jump there costs accuracy in
-    proportion to the step squared)."""
+def _outlook(veh, i, kinked, w, c, r_aux, z_road, zd_road, h, road_rate):
+    """What a stage-0 evaluation (auxiliary outputs from row ``r_aux``) of car i (slot c; the
+    vehicles' parameters ``veh[i, V_*]``) foresees over the (rest of a) physics step h (s):
+    (one step will do: no kink and the local rates, evaluated without square root or division
+    by the targets, within them; a kink crossed; the reversal sub-steps; s, s', s''; the
+    inertance and damping at the wheel)."""
     s, sd = w[r_aux + X_S, c], w[r_aux + X_SD, c]
     sdd = w[r_aux + X_AS, c] - w[r_aux + X_AU, c]
     sd_mean = sd + 0.5 * sdd * h
@@ -282,15 +283,41 @@ def _substeps(veh, i, kinked, w, c, r_aux, z_road, zd_road, h, road_rate):
     switching = _reversal_substeps(kinked, veh[i, V_MR], sd, sdd, h)
     reach = abs(sd_mean) * h
     inertance, damping = w[r_aux + X_INERTANCE, c], w[r_aux + X_DAMPING, c]
+    one = False
     if switching == 1 and not kink and -veh[i, V_BUMP] + reach < s < veh[i, V_REBOUND] - reach:
         omega2, rate_c = mode_traces(veh, i, inertance, damping, 0.0, 0.0)
         hh = h * h
-        if (hh * omega2 <= OSCILLATION_STEP * OSCILLATION_STEP and h * rate_c <= DAMPING_STEP
-                and h * road_rate <= ROAD_SAMPLES_PER_STEP):  # fmt: skip
-            return 1  # one step: no square root, no division by the targets
+        one = (hh * omega2 <= OSCILLATION_STEP * OSCILLATION_STEP and h * rate_c <= DAMPING_STEP
+               and h * road_rate <= ROAD_SAMPLES_PER_STEP)  # fmt: skip
+    return one, kink, switching, s, sd, sdd, inertance, damping
+
+
+@numba.njit(inline="always", **_JIT)
+def _substeps(veh, i, kinked, w, c, r_aux, z_road, zd_road, h, road_rate):
+    """Sub-steps of the (rest of a) physics step h (s) of car i (slot c) from a stage-0
+    evaluation (:func:`_outlook`): by the local rates (:func:`stiffest_rate`), the road
+    samples passed, and at least KINK_SUBSTEPS when the tyre lands or lifts off, a stop
+    engages or releases, or the absorber's kinked force reverses (:func:`_reversal_substeps`)
+    within it (a stiffness jump there costs accuracy in proportion to the step squared)."""
+    one, kink, switching, s, sd, sdd, inertance, damping = _outlook(
+        veh, i, kinked, w, c, r_aux, z_road, zd_road, h, road_rate
+    )
+    if one:
+        return 1
     rates = _stiffest_rate(veh, i, s, sd, sdd, inertance, damping, h)
     n = max(substeps_for(rates, h, road_rate), switching)
     return max(n, KINK_SUBSTEPS) if kink else n
+
+
+@numba.njit(inline="always", **_JIT)
+def _one_step_rows(w, kinked, h, count):
+    """Which of the chunk's cars need no sub-steps by :func:`_outlook`'s first answer (row
+    R_ONE; a vectorized pass: the others then ask :func:`_substeps` one by one)."""
+    veh = w[R_VEH : R_VEH + N_VEHICLE].T  # veh[car, V_*]
+    for c in range(np.uint64(count)):
+        one, _, _, _, _, _, _, _ = _outlook(veh, c, kinked, w, c, R_AUX, w[R_ROAD, c],
+                                            w[R_ROAD + 1, c], h, w[R_RATE, c])  # fmt: skip
+        w[R_ONE, c] = 1.0 if one else 0.0
 
 
 @numba.njit(inline="always", **_JIT)
@@ -595,6 +622,7 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
                 w[R_K0 + j, c] = 0.0
                 w[R_DY + j, c] = 0.0
             w[R_CMD, c] = command[i]
+            w[R_RATE, c] = speed[i] / spacing
             w[R_HARV0, c] = y[i, E_HARVESTED]
             w[R_ETD, c] = 0.0
             for st in range(N_STAGES):
@@ -612,6 +640,7 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
             rhs_slots(w, 0, count, kind, ap)
             _start_sums_rows(w, rk_b[0], count)
             _copy_rows(w, R_AUX, R_AUXD, N_AUX_ALL, count)
+            _one_step_rows(w, kinked, h, count)
             for c in range(count):
                 i = first + c
                 if iw[I_RUN, c] == 0:
@@ -623,8 +652,10 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
                 w[R_WSTART, c], w[R_WSTART + 1, c] = w[R_WHEEL, c], w[R_WHEEL + 1, c]
                 iw[I_CODE_START, c] = iw[I_CODE, c]
                 iw[I_BRANCHES, c] = _branches(veh, i, kinked, w, c, z_road, zd_road)
-                fine = _substeps(veh, i, kinked, w, c, R_AUX, z_road, zd_road, h,
-                                 speed[i] / spacing)  # fmt: skip
+                fine = 1
+                if w[R_ONE, c] == 0.0:
+                    fine = _substeps(veh, i, kinked, w, c, R_AUX, z_road, zd_road, h,
+                                     w[R_RATE, c])  # fmt: skip
                 iw[I_FINE, c] = fine
                 iw[I_FAST, c] = 1 if fine == 1 else 0
                 if inductive:
@@ -790,7 +821,7 @@ def _substep_car(w, iw, c, i, step, h, veh, kind, ap, road, spacing, distance0, 
                              w[R_AUXD + X_S, c])  # fmt: skip
         w[R_STATS + S_SOLID_MAX, c] = max(w[R_STATS + S_SOLID_MAX, c], depth)
         n_left = _substeps(veh, i, kinked, w, c, R_AUXD, z_road, zd_road, h - elapsed,
-                           speed[i] / spacing)  # fmt: skip
+                           w[R_RATE, c])  # fmt: skip
     w[R_STATS + S_FINE_STEPS, c] -= 1  # count the sub-steps beyond one
     return finite
 
