@@ -12,6 +12,10 @@ Alongside, per physics sample: the ISO 2631-1 W_k filter, the ride statistics, t
 penetration into a solid end stop, the battery, optional traces. A car whose stroke leaves its
 mechanism or whose state turns non-finite is frozen in its last valid state (its status set).
 Cars never interact, so results do not depend on chunking, threads or sub-stepping of others.
+
+The cars go in chunks whose quantities are rows over the chunk's cars (``chunk.py``): each
+physics step is a sequence of passes over a chunk that LLVM vectorizes across its cars, with
+every car's arithmetic the one it has alone (``docs/physics.md`` §10, ``docs/performance.md``).
 """
 
 from __future__ import annotations
