@@ -5,10 +5,10 @@ rows that the compiler turns into vector instructions.
 The row stride is a compile-time constant (:data:`STRIDE`; :func:`rows` gives the array
 constant strides, as a reshape does not) and the passes index the cars with unsigned integers:
 with a runtime stride or a signed index (numba wraps negative indices around) LLVM can neither
-prove two rows apart without a runtime check per pair nor vectorize the pass. Rows (``R_*``) and the
-integer rows (``I_*``) are the integrator's; :mod:`.dynamics` reads the stage state, the road,
-the vehicles and the commands and writes the derivatives, the auxiliary outputs and its
-temporaries.
+prove two rows apart without a runtime check per pair nor vectorize the pass. Rows (``R_*``)
+and the integer rows (``I_*``) are the integrator's; :mod:`.dynamics` reads the stage state,
+the road, the vehicles and the commands and writes the derivatives, the auxiliary outputs and
+its temporaries.
 """
 
 from __future__ import annotations
@@ -21,8 +21,9 @@ from .absorber import N_RSA_PARAMETERS
 from .layout import N_AUX_ALL, N_STATE, N_STATS
 from .quarter_car import N_VEHICLE
 
-#: cars per chunk at most (the row length): 32 runs 4 % faster than 16 at 1024 cars (the
-#: passes' loop overheads), with a work array of 62 kB per chunk
+#: cars per chunk at most (the row length): 32 ran 4 % faster than 16 at 1024 cars (the
+#: passes' loop overheads) and 64 10 % slower (a chunk's work array, 65 kB at 32, outgrows the
+#: L1 cache)
 STRIDE = 32
 N_STAGES = 4  # RK4
 N_TEMPORARIES = 21  # dynamics.T_*
