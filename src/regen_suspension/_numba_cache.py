@@ -29,7 +29,15 @@ def source_key() -> str:
 
 
 def configure() -> Path:
-    """Point numba's cache at the folder of the current sources; returns it."""
+    """Point numba's cache at the folder of the current sources, and keep numba off Intel's
+    SVML (unless the user's ``NUMBA_DISABLE_INTEL_SVML`` says otherwise); returns the folder.
+
+    With SVML the kernel's ``tanh`` pass would be vectorized through SVML's ``tanh`` in its
+    vector body and libm's in its remainder, so a car's bits would depend on its place in its
+    chunk (``docs/physics.md`` §10): the reference hashes and the batch's reproduction of
+    single-car runs hold only without it."""
+    if "numba" not in sys.modules:
+        os.environ.setdefault("NUMBA_DISABLE_INTEL_SVML", "1")
     base = os.environ.get("NUMBA_CACHE_DIR")
     if base:
         root = Path(base)

@@ -1,0 +1,21 @@
+"""The package's numba settings, checked in a fresh interpreter (numba reads its environment
+once, at import)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+
+def _fresh(code: str, **env: str) -> str:
+    clean = {k: v for k, v in os.environ.items() if k != "NUMBA_DISABLE_INTEL_SVML"}
+    out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
+                         text=True, env={**clean, **env})  # fmt: skip
+    return out.stdout.strip()
+
+
+def test_svml_is_kept_off_unless_the_user_says_otherwise():
+    probe = "import regen_suspension, numba; print(numba.config.DISABLE_INTEL_SVML)"
+    assert _fresh(probe) in ("1", "True")
+    assert _fresh(probe, NUMBA_DISABLE_INTEL_SVML="0") in ("0", "False")
