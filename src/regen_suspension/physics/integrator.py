@@ -406,12 +406,9 @@ def _road_into(w, c, road, i, spacing, distance, speed):
 
 
 @numba.njit(inline="always", **_JIT)
-def _stage_zero(w, c, i, h, t_start, road, spacing, distance0, speed, rk_c):
-    """Stage 0 of a (sub-)step of h (s) from ``t_start`` (s, the car's clock) of car i (slot
-    c): the stage state is the state; the road at the step's start."""
-    for j in MECHANICAL:
-        w[R_YST + j, c] = w[R_Y + j, c]
-    w[R_HIST, c] = w[R_Y + CURRENT, c]
+def _stage_zero_road(w, c, i, h, t_start, road, spacing, distance0, speed, rk_c):
+    """The road under car i (slot c) at stage 0 of a (sub-)step of h (s) from ``t_start``
+    (s, the car's clock)."""
     distance = distance0[i] + speed[i] * (t_start + rk_c[0] * h)
     _road_into(w, c, road, i, spacing, distance, speed[i])
 
@@ -449,41 +446,34 @@ def _etd_stage(w, c, st):
     return w[R_ETD + 2, c] * w[R_HIST + 1, c] + w[R_ETD + 3, c] * n3
 
 
+# The row passes below run over the slots lo..hi-1: the chunk's cars (vectorized), or the one
+# car that takes sub-steps.
 @numba.njit(inline="always", **_JIT)
-def _copy_rows(w, to, source, n_rows, count):
-    """Rows ``source``.. copied to rows ``to``.. for the chunk's cars (a vectorized pass)."""
+def _copy_rows(w, to, source, n_rows, lo, hi):
+    """Rows ``source``.. copied to rows ``to``.."""
     for j in range(n_rows):
-        for c in range(np.uint64(count)):
+        for c in range(np.uint64(lo), np.uint64(hi)):
             w[to + j, c] = w[source + j, c]
 
 
 @numba.njit(inline="always", **_JIT)
-def _stage_zero_rows(w, count):
-    """Stage 0's state (the state's mechanical rows) and current, for the chunk's cars."""
+def _stage_zero_rows(w, lo, hi):
+    """Stage 0's state (the state's mechanical rows) and current."""
     for j in MECHANICAL:
-        for c in range(np.uint64(count)):
+        for c in range(np.uint64(lo), np.uint64(hi)):
             w[R_YST + j, c] = w[R_Y + j, c]
-    for c in range(np.uint64(count)):
+    for c in range(np.uint64(lo), np.uint64(hi)):
         w[R_HIST, c] = w[R_Y + CURRENT, c]
 
 
 @numba.njit(inline="always", **_JIT)
-def _start_sums_rows(w, weight, count):
-    """:func:`_start_sums` for the chunk's cars (a vectorized pass)."""
+def _start_sums_rows(w, weight, lo, hi):
+    """The stage sums started with stage 0's derivatives (``R_K0``)."""
     for j in range(N_STATE):
-        for c in range(np.uint64(count)):
-            w[R_K0 + j, c] = w[R_DY + j, c]
-            w[R_ACC + j, c] = 0.0 + weight * w[R_DY + j, c]
-    for c in range(np.uint64(count)):
-        w[R_KI, c] = w[R_DY + CURRENT, c]
-
-
-@numba.njit(inline="always", **_JIT)
-def _restart_sums(w, c, weight):
-    """The stage sums started again from stage 0's derivatives (a redone sub-step)."""
-    for j in range(N_STATE):
-        w[R_ACC + j, c] = 0.0 + weight * w[R_K0 + j, c]
-    w[R_KI, c] = w[R_K0 + CURRENT, c]
+        for c in range(np.uint64(lo), np.uint64(hi)):
+            w[R_ACC + j, c] = 0.0 + weight * w[R_K0 + j, c]
+    for c in range(np.uint64(lo), np.uint64(hi)):
+        w[R_KI, c] = w[R_K0 + CURRENT, c]
 
 
 @numba.njit(inline="always", **_JIT)
@@ -502,30 +492,19 @@ def _etd_final(w, c, i_n):
 
 
 @numba.njit(inline="always", **_JIT)
-def _combine(w, c, h, ap):
-    """Complete slot c's step of h (s) from the stage sums; False if the state is no longer
-    finite."""
-    i_old = w[R_Y + CURRENT, c]
-    total = 0.0  # a NaN or infinity anywhere makes the sum non-finite: one test, not 14
-    for j in range(N_STATE):
-        w[R_Y + j, c] += h * w[R_ACC + j, c]
-        total += w[R_Y + j, c]
-    return _combine_finish(w, c, i_old, total, ap)
-
-
-@numba.njit(inline="always", **_JIT)
-def _combine_fast_rows(w, iw, h, count):
-    """:func:`_combine`'s sums for the chunk's cars without sub-steps (a vectorized pass;
-    the others' states unchanged), their current before it in row R_IOLD and their state's
-    sum in R_TOTAL."""
-    for c in range(np.uint64(count)):
+def _combine_rows(w, iw, mask_row, h, lo, hi):
+    """A step of h (s) completed from the stage sums, for the slots set in ``iw[mask_row]``
+    (every slot with ``mask_row`` < 0; the others' states unchanged): the current before it
+    in row R_IOLD, the updated state's sum in R_TOTAL (a NaN or infinity anywhere makes it
+    non-finite: one test, not 19), for :func:`_combine_finish`."""
+    for c in range(np.uint64(lo), np.uint64(hi)):
         w[R_IOLD, c] = w[R_Y + CURRENT, c]
         w[R_TOTAL, c] = 0.0
     for j in range(N_STATE):
-        for c in range(np.uint64(count)):
+        for c in range(np.uint64(lo), np.uint64(hi)):
             old = w[R_Y + j, c]
             new = old + h * w[R_ACC + j, c]
-            w[R_Y + j, c] = new if iw[I_FAST, c] != 0 else old
+            w[R_Y + j, c] = new if mask_row < 0 or iw[mask_row, c] != 0 else old
             w[R_TOTAL, c] += new
 
 
@@ -633,17 +612,18 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
                 w[R_HIST + st, c] = 0.0
         for step in range(n_sub):
             # stage 0 at the step's start: the physics sample, and the step-size decision
-            _copy_rows(w, R_YSTART, R_Y, N_STATE, count)
-            _stage_zero_rows(w, count)
+            _copy_rows(w, R_YSTART, R_Y, N_STATE, 0, count)
+            _stage_zero_rows(w, 0, count)
             for c in range(count):
                 i = first + c
                 iw[I_RUN, c] = 1 if status[i] == 0 else 0  # a failed car stays frozen
                 if iw[I_RUN, c] != 0:
-                    distance = distance0[i] + speed[i] * ((t0[i] + step * h) + rk_c[0] * h)
-                    _road_into(w, c, road, i, spacing, distance, speed[i])
+                    _stage_zero_road(w, c, i, h, t0[i] + step * h, road, spacing, distance0,
+                                     speed, rk_c)  # fmt: skip
             rhs_slots(w, 0, count, kind, ap)
-            _start_sums_rows(w, rk_b[0], count)
-            _copy_rows(w, R_AUX, R_AUXD, N_AUX_ALL, count)
+            _copy_rows(w, R_K0, R_DY, N_STATE, 0, count)
+            _start_sums_rows(w, rk_b[0], 0, count)
+            _copy_rows(w, R_AUX, R_AUXD, N_AUX_ALL, 0, count)
             _one_step_rows(w, kinked, h, count)
             for c in range(count):
                 i = first + c
@@ -687,7 +667,7 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
                 for c in range(np.uint64(count)):
                     iw[I_CODE, c] = max(iw[I_CODE, c], int(w[R_TMP + T_STATUS, c]))
                     _wheel_add(w, c, rk_b[st], w[R_AUXD + X_FT, c], w[R_YST + VU, c])
-            _combine_fast_rows(w, iw, h, count)
+            _combine_rows(w, iw, I_FAST, h, 0, count)
             for c in range(count):
                 i = first + c
                 if iw[I_RUN, c] == 0:
@@ -778,9 +758,8 @@ def _substep_car(w, iw, c, i, step, h, veh, kind, ap, road, spacing, distance0, 
         if inductive and (redo or not first_sub):
             etd_coefficients(decay_sub, h_fine, w[R_ETD:], c)
         redo = False
-        _restart_sums(w, c, rk_b[0])
-        for j in range(N_STATE):
-            w[R_YSUB + j, c] = w[R_Y + j, c]
+        _start_sums_rows(w, rk_b[0], c, c + 1)
+        _copy_rows(w, R_YSUB, R_Y, N_STATE, c, c + 1)
         wheel_sub0, wheel_sub1, code_sub = w[R_WHEEL, c], w[R_WHEEL + 1, c], iw[I_CODE, c]
         t_start = t0[i] + step * h + elapsed
         for st in range(1, stages):
@@ -790,7 +769,8 @@ def _substep_car(w, iw, c, i, step, h, veh, kind, ap, road, spacing, distance0, 
             _add_stage(w, slot, st, rk_b[st])
             iw[I_CODE, c] = max(iw[I_CODE, c], int(w[R_TMP + T_STATUS, c]))
             _wheel_add(w, c, rk_b[st], w[R_AUXD + X_FT, c], w[R_YST + VU, c])
-        ok = _combine(w, c, h_fine, ap)
+        _combine_rows(w, iw, -1, h_fine, c, c + 1)
+        ok = _combine_finish(w, c, w[R_IOLD, c], w[R_TOTAL, c], ap)
         compression_end = veh[i, V_DELTA0] + w[R_ROAD, c] - w[R_Y + ZU, c]
         _book_road_work(w, c, R_YSUB, veh, i, h_fine, w[R_COMP0, c], compression_end)
         w[R_STATS + S_FINE_STEPS, c] += 1
@@ -811,10 +791,10 @@ def _substep_car(w, iw, c, i, step, h, veh, kind, ap, road, spacing, distance0, 
             break
         elapsed += h_fine
         first_sub = False
-        _stage_zero(w, c, i, h, t_start + h_fine, road, spacing, distance0, speed, rk_c)
+        _stage_zero_rows(w, c, c + 1)
+        _stage_zero_road(w, c, i, h, t_start + h_fine, road, spacing, distance0, speed, rk_c)
         rhs_slots(w, c, c + 1, kind, ap)
-        for j in range(N_STATE):
-            w[R_K0 + j, c] = w[R_DY + j, c]
+        _copy_rows(w, R_K0, R_DY, N_STATE, c, c + 1)
         z_road, zd_road = w[R_ROAD, c], w[R_ROAD + 1, c]
         w[R_COMP0, c] = veh[i, V_DELTA0] + z_road - w[R_Y + ZU, c]
         _wheel_start(w, c, rk_b[0], w[R_AUXD + X_FT, c], w[R_Y + VU, c])
@@ -839,7 +819,7 @@ def _weight_rows(w, iw, blocks, b, c_out, d, count):
                                              strides=(32, 16, 8))  # fmt: skip
     b = np.lib.stride_tricks.as_strided(b, shape=(2 * WK_PAIRS,), strides=(8,))
     c_out = np.lib.stride_tricks.as_strided(c_out, shape=(2 * WK_PAIRS,), strides=(8,))
-    _copy_rows(w, R_WKOLD, R_WK, 2 * WK_PAIRS, count)
+    _copy_rows(w, R_WKOLD, R_WK, 2 * WK_PAIRS, 0, count)
     state = w[R_WK : R_WK + 2 * WK_PAIRS].T  # state[car, k]
     for c in range(np.uint64(count)):
         w[R_AW, c] = filter_step(blocks, b, c_out, d, state, c, w[R_AUX + X_AS, c])
