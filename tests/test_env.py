@@ -139,6 +139,7 @@ def recorded_episode(config, seed, actions, options=None):
         return code
 
     sim.step_trusted = recording
+    env.task.fused_step = False  # the step through sim.step_trusted (bit-identical)
     env.reset(seed=seed, options=options)
     results = [env.step(a) for a in actions]
     trace = np.array(samples)

@@ -123,7 +123,7 @@ def test_the_env_layer_reads_the_simulator_only_through_its_api():
     road, ...): only its methods and the read API."""
     public = {
         "reset", "reset_cars", "step", "step_trusted", "run", "restart_statistics", "sums",
-        "failure_reason", "kernel_view",
+        "failure_reason", "kernel_view", "packed", "raise_off_road",
         "car_time_s", "car_speed_m_s", "car_position_m", "road_ahead_m", "sensor",
         "sensor_readings", "car_state",
     }  # fmt: skip

@@ -10,8 +10,25 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from ..physics._jit import JIT, borrowed
+from ..physics.interval import (
+    C_SPACING,
+    CAR_TIME,
+    CLOCK,
+    DISTANCE0,
+    OFF_ROAD,
+    SENSORS,
+    SPEED,
+    STATIC_LOAD,
+    STATS,
+    STATUS,
+    Y,
+    interval_one_car,
+)
 from ..physics.layout import (
     E_HARVESTED,
+    FAILURE_NONE,
+    N_TRACE,
     S_AW2,
     S_BUMP_HITS,
     S_DF2,
@@ -23,6 +40,7 @@ from ..physics.layout import (
     ZS,
     ZU,
 )
+from ..physics.packing import view1, view2
 from ..physics.road import road_sample_row
 
 # reward-term columns, in the order of spec.REWARD_TERMS
@@ -163,3 +181,109 @@ def observe_into(
             out[i, first_preview + k] = ahead - sensors[i, _ROAD]
         if use_preference:
             out[i, first_preview + preview.shape[0]] = preference[i]
+
+
+# -- the fused step ----------------------------------------------------------------------------
+# Slots of the task's pack (:mod:`regen_suspension.physics.packing`): floats, then ints
+TASK_FLOATS = ("prev_action", "applied", "load", "snapshot", "terms", "reward", "hits",
+               "preference", "estimate", "weights", "preview", "constants")  # fmt: skip
+TASK_INTS = ("steps", "setup")
+(P_PREV, P_APPLIED, P_LOAD, P_SNAPSHOT, P_TERMS, P_REWARD, P_HITS, P_PREFERENCE, P_ESTIMATE,
+ P_WEIGHTS, P_PREVIEW, P_CONSTANTS, P_STEPS, P_SETUP) = range(14)  # fmt: skip
+# the constants: the action map's, the control interval (s), the travel scale (m), the
+# body-velocity estimate's decay and gain (s) per interval
+(K_MAX_CHANGE, K_DAMPING_LO, K_DAMPING_HI, K_GAIN, K_R_A, K_DT, K_TRAVEL_SCALE,
+ K_ESTIMATE_DECAY, K_ESTIMATE_GAIN) = range(9)  # fmt: skip
+N_CONSTANTS = 9
+# the integer setup: switches (0/1) and the episode's steps
+(K_LOG_SCALE, K_USE_PREFERENCE, K_FULL_STATE, K_USE_ESTIMATE, K_EPISODE_STEPS,
+ K_END_STOP_ENDS) = range(6)  # fmt: skip
+N_SETUP = 6
+# rows of the flags (uint8, viewed as bool by the task)
+F_TERMINATED, F_TRUNCATED, F_CLIPPED = range(3)
+#: the fused step's code for a non-finite action (nothing changed but the action map's
+#: outputs); the interval's ``OFF_ROAD`` and status codes pass through
+BAD_ACTION = -2
+
+
+@numba.njit(inline="always", **JIT)
+def _map_actions(floats, ints, flags, raw):
+    """The actions mapped to loads (the pack's ``load``); False if one is not finite."""
+    const, setup = view1(floats, ints, P_CONSTANTS), view1(ints, ints, P_SETUP)
+    return apply_actions(
+        raw, view1(floats, ints, P_PREV), const[K_MAX_CHANGE], const[K_DAMPING_LO],
+        const[K_DAMPING_HI], setup[K_LOG_SCALE] != 0, const[K_GAIN], const[K_R_A],
+        view1(floats, ints, P_APPLIED), view1(floats, ints, P_LOAD), flags[F_CLIPPED],
+    )  # fmt: skip
+
+
+@numba.njit(inline="always", **JIT)
+def _after_interval(sim_floats, sim_ints, road, floats, ints, flags, obs):
+    """After the simulator's interval: the applied actions kept, the step counters, the
+    body-velocity estimate, the reward terms, the episode ends (``flags``) and the
+    observations (``obs``, without noise)."""
+    const, setup = view1(floats, ints, P_CONSTANTS), view1(ints, ints, P_SETUP)
+    prev, applied = view1(floats, ints, P_PREV), view1(floats, ints, P_APPLIED)
+    steps, estimate = view1(ints, ints, P_STEPS), view1(floats, ints, P_ESTIMATE)
+    sensors = view2(sim_floats, sim_ints, SENSORS)
+    use_estimate = setup[K_USE_ESTIMATE] != 0
+    for env in range(prev.shape[0]):
+        prev[env] = applied[env]
+        steps[env] += 1
+        if use_estimate:
+            estimate[env] *= const[K_ESTIMATE_DECAY]
+            estimate[env] += const[K_ESTIMATE_GAIN] * sensors[env, _AS]
+    y, status = view2(sim_floats, sim_ints, Y), view1(sim_ints, sim_ints, STATUS)
+    preference, hits = view1(floats, ints, P_PREFERENCE), view1(floats, ints, P_HITS)
+    use_preference = setup[K_USE_PREFERENCE] != 0
+    interval_terms(
+        view2(sim_floats, sim_ints, STATS), y, view2(floats, ints, P_SNAPSHOT), const[K_DT],
+        const[K_TRAVEL_SCALE], view1(sim_floats, sim_ints, STATIC_LOAD),
+        view1(floats, ints, P_WEIGHTS), preference, use_preference,
+        view2(floats, ints, P_TERMS), view1(floats, ints, P_REWARD), hits,
+    )  # fmt: skip
+    for env in range(prev.shape[0]):
+        ends = setup[K_END_STOP_ENDS] != 0 and hits[env] > 0.0
+        terminated = ends or status[env] != FAILURE_NONE  # a frozen car cannot go on
+        flags[F_TERMINATED, env] = terminated
+        flags[F_TRUNCATED, env] = steps[env] >= setup[K_EPISODE_STEPS] and not terminated
+    clock = view1(sim_floats, sim_ints, CLOCK)
+    observe_into(
+        setup[K_FULL_STATE] != 0, sensors, y, view1(sim_floats, sim_ints, SPEED), prev, road,
+        clock[C_SPACING], view1(sim_floats, sim_ints, DISTANCE0),
+        view1(sim_floats, sim_ints, CAR_TIME), view1(floats, ints, P_PREVIEW), preference,
+        use_preference, estimate, use_estimate, obs,
+    )  # fmt: skip
+
+
+@numba.njit(**JIT)
+def step_one_env(sim_floats, sim_ints, road, floats, ints, flags, raw, obs):
+    """A single env's whole step in one compiled call, on the simulator's pack
+    (``sim_floats``, ``sim_ints``, ``road``: :mod:`regen_suspension.physics.interval`) and
+    the task's (``floats``, ``ints``, ``flags``): the action mapped, the car's interval,
+    :func:`_after_interval`. Returns the car's status code (0: it runs), :data:`BAD_ACTION`
+    or ``OFF_ROAD`` (the state untouched). For one car dispatch dominates: this call takes
+    8 arguments where the separate calls took about 60."""
+    # the arguments outlive the call: their views need no reference counts (_jit.borrowed)
+    sim_floats, sim_ints, road = borrowed(sim_floats), borrowed(sim_ints), borrowed(road)
+    floats, ints, flags = borrowed(floats), borrowed(ints), borrowed(flags)
+    raw, obs = borrowed(raw), borrowed(obs)
+    if not _map_actions(floats, ints, flags, raw):
+        return BAD_ACTION
+    code = interval_one_car(sim_floats, sim_ints, road, view1(floats, ints, P_LOAD),
+                            np.zeros((1, 1, N_TRACE)))  # fmt: skip
+    if code != OFF_ROAD:
+        _after_interval(sim_floats, sim_ints, road, floats, ints, flags, obs)
+    return code
+
+
+@numba.njit(**JIT)
+def map_actions(floats, ints, flags, raw):
+    """:func:`step_one_env`'s first part for a batch (then the simulator's step)."""
+    return _map_actions(floats, ints, flags, raw)
+
+
+@numba.njit(**JIT)
+def after_interval(sim_floats, sim_ints, road, floats, ints, flags, obs):
+    """:func:`step_one_env`'s last part for a batch."""
+    _after_interval(sim_floats, sim_ints, road, floats, ints, flags, obs)

@@ -16,14 +16,54 @@ from ..metrics.ride import ride_metrics_from_sums
 from ..physics.layout import FAILURE_NONE, SENSOR_NAMES
 from ..physics.limits import check_speed
 from ..physics.load_map import LoadMap
+from ..physics.packing import Pack
 from ..physics.quarter_car import QuarterCar
 from ..physics.road import IsoRoad
 from ..physics.simulator import QuarterCarSimulator, RunSums
-from ._kernels import N_TERMS, apply_actions, interval_terms, observe_into
+from ._kernels import (
+    BAD_ACTION,
+    F_CLIPPED,
+    F_TERMINATED,
+    F_TRUNCATED,
+    K_DAMPING_HI,
+    K_DAMPING_LO,
+    K_DT,
+    K_END_STOP_ENDS,
+    K_EPISODE_STEPS,
+    K_ESTIMATE_DECAY,
+    K_ESTIMATE_GAIN,
+    K_FULL_STATE,
+    K_GAIN,
+    K_LOG_SCALE,
+    K_MAX_CHANGE,
+    K_R_A,
+    K_TRAVEL_SCALE,
+    K_USE_ESTIMATE,
+    K_USE_PREFERENCE,
+    N_CONSTANTS,
+    N_SETUP,
+    N_TERMS,
+    TASK_FLOATS,
+    TASK_INTS,
+    after_interval,
+    apply_actions,
+    map_actions,
+    observe_into,
+    step_one_env,
+)
 from .spec import REWARD_TERMS, QuarterCarEnvConfig
 
 RESET_OPTIONS = ("road_class", "speed", "road_seed", "preference")
 _BODY_ACCEL = SENSOR_NAMES.index("body_accel_m_s2")
+
+
+#: the task's attributes that are views of its pack, and their names there
+_PACKED_ATTRIBUTES = {
+    "prev_action": "prev_action", "preference": "preference", "steps": "steps",
+    "velocity_estimate_m_s": "estimate", "_snapshot": "snapshot", "_applied": "applied",
+    "_load": "load", "_terms": "terms", "_reward": "reward", "_hits": "hits",
+    "_preview": "preview",
+}  # fmt: skip
 
 
 class QuarterCarTask:
@@ -52,24 +92,66 @@ class QuarterCarTask:
         self._full_state = config.observation.mode == "full_state"
         self._setup_estimator(config.observation.body_velocity_estimate_hz)
         self._streams: list[tuple[np.random.Generator, ...] | None] = [None] * n_envs
-        self.prev_action = np.zeros(n_envs)
-        self.preference = np.zeros(n_envs)
-        self.steps = np.zeros(n_envs, dtype=np.int64)
         self.road_class = ["C"] * n_envs
         self._started = False
-        # the simulator's running sums at the last step: ∫a_w², harvested, ∫s², hits, ∫ΔF²
-        self._snapshot = np.zeros((n_envs, 5))
-        # work arrays of the compiled per-step bookkeeping
-        rate = config.action.rate_limit_per_s
-        self._max_change = np.inf if rate is None else rate * self.dt
-        self._weights = np.array([config.reward.weights[t] for t in REWARD_TERMS])
-        self._preview = np.array(config.observation.preview_distances_m, dtype=np.float64)
+        self._pack_step_state()
         self._obs = np.zeros((n_envs, self.observation_size), dtype=np.float32)
-        self._applied, self._load = np.zeros(n_envs), np.zeros(n_envs)
-        self._clipped = np.zeros(n_envs, dtype=np.bool_)
-        self._terms, self._reward = np.zeros((n_envs, N_TERMS)), np.zeros(n_envs)
-        self._hits = np.zeros(n_envs)
-        self._no_flags = np.zeros(n_envs, dtype=bool)
+        self._obs_fresh = False  # _obs holds the observations of the present state
+        self._fused = n_envs == 1
+
+    def _pack_step_state(self) -> None:
+        """The per-env state and constants of the fused step (:func:`._kernels._env_step`) in
+        one pack, the attributes its views; episode ends and clipping in ``_flags``."""
+        cfg, n = self.config, self.n_envs
+        rate = cfg.action.rate_limit_per_s
+        constants = np.zeros(N_CONSTANTS)
+        constants[K_MAX_CHANGE] = np.inf if rate is None else rate * self.dt
+        constants[K_DAMPING_LO], constants[K_DAMPING_HI] = self.damping_range
+        constants[K_GAIN], constants[K_R_A] = self._gain, self._r_a
+        constants[K_DT], constants[K_TRAVEL_SCALE] = self.dt, cfg.reward.travel_scale_m
+        if self._use_estimate:
+            constants[K_ESTIMATE_DECAY] = self._estimate_decay
+            constants[K_ESTIMATE_GAIN] = self._estimate_gain
+        setup = np.zeros(N_SETUP, dtype=np.int64)
+        setup[K_LOG_SCALE], setup[K_USE_PREFERENCE] = self._log_scale, cfg.reward.preference
+        setup[K_FULL_STATE], setup[K_USE_ESTIMATE] = self._full_state, self._use_estimate
+        setup[K_EPISODE_STEPS] = cfg.episode_steps
+        setup[K_END_STOP_ENDS] = cfg.termination.on_end_stop_hit
+        arrays = dict(
+            prev_action=np.zeros(n), applied=np.zeros(n), load=np.zeros(n),
+            # the simulator's running sums at the last step: ∫a_w², harvested, ∫s², hits, ∫ΔF²
+            snapshot=np.zeros((n, 5)), terms=np.zeros((n, N_TERMS)), reward=np.zeros(n),
+            hits=np.zeros(n), preference=np.zeros(n), estimate=np.zeros(n),
+            weights=np.array([cfg.reward.weights[t] for t in REWARD_TERMS]),
+            preview=np.array(cfg.observation.preview_distances_m, dtype=np.float64),
+            constants=constants, steps=np.zeros(n, dtype=np.int64), setup=setup,
+        )  # fmt: skip
+        self._pack = Pack([(k, arrays[k]) for k in TASK_FLOATS],
+                          [(k, arrays[k]) for k in TASK_INTS])  # fmt: skip
+        self._flags = np.zeros((3, n), dtype=np.uint8)
+        self._take_views()
+
+    def _take_views(self) -> None:
+        """The attributes that are views of the pack, of the flags and of the simulator's."""
+        for attribute, name in _PACKED_ATTRIBUTES.items():
+            setattr(self, attribute, self._pack.views[name])
+        flags = self._flags.view(np.bool_)
+        self._terminated, self._truncated = flags[F_TERMINATED], flags[F_TRUNCATED]
+        self._clipped = flags[F_CLIPPED]
+        if self._started:  # bound at every reset
+            self._view = self.sim.kernel_view()
+            self._sim_args = (*self.sim.packed(), self._view.road_m)
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()  # the views travel in the packs (physics.packing.Pack)
+        for attribute in (*_PACKED_ATTRIBUTES, "_terminated", "_truncated", "_clipped",
+                          "_view", "_sim_args"):  # fmt: skip
+            state.pop(attribute, None)
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._take_views()
 
     def _setup_estimator(self, cutoff_hz: float | None) -> None:
         """The body-velocity estimate channel: the leaky integrator ``v' = a - ω_c v`` of the
@@ -77,21 +159,16 @@ class QuarterCarTask:
         updated exactly for the accelerometer's sample held over each interval, starting from
         rest at every reset. It integrates the accelerometer before the observation noise."""
         self._use_estimate = cutoff_hz is not None
-        self.velocity_estimate_m_s = np.zeros(self.n_envs)
         if self._use_estimate:
             w = 2 * np.pi * cutoff_hz
             self._estimate_decay = float(np.exp(-w * self.dt))
             self._estimate_gain = (1.0 - self._estimate_decay) / w
 
-    def _update_estimate(self, envs: Sequence[int] | None = None) -> None:
-        """Advance the estimate of every env over one interval, or start ``envs``' from rest."""
+    def _start_estimate(self, envs: Sequence[int]) -> None:
+        """Start ``envs``' estimates from rest: one interval's update from zero (the fused
+        step advances every env's: ``v <- decay v + gain a``)."""
         accel = self._view.sensors[:, _BODY_ACCEL]
-        v = self.velocity_estimate_m_s
-        if envs is None:
-            v *= self._estimate_decay
-            v += self._estimate_gain * accel
-        else:
-            v[envs] = self._estimate_gain * accel[envs]
+        self.velocity_estimate_m_s[envs] = self._estimate_gain * accel[envs]
 
     # -- action map ----------------------------------------------------------------------------
     def _setup_action_map(self, preset) -> None:
@@ -179,8 +256,10 @@ class QuarterCarTask:
         for env, vehicle in zip(envs, vehicles, strict=True):
             self.vehicles[env] = vehicle
         self._view = self.sim.kernel_view()  # a reset may replace the arrays (a longer road)
+        self._sim_args = (*self.sim.packed(), self._view.road_m)
+        self._obs_fresh = False
         if self._use_estimate:
-            self._update_estimate(list(envs))
+            self._start_estimate(list(envs))
 
     def _draw_vehicle(self, draw_rng: np.random.Generator) -> QuarterCar:
         """This episode's corner: the spec's, with a payload and a tyre drawn if
@@ -235,13 +314,15 @@ class QuarterCarTask:
     def observe(self, envs: Sequence[int] | None = None) -> np.ndarray:
         """Observations (float32, channels :attr:`channels`, then β if used) of every env, or
         of ``envs`` only: sensor noise is drawn for the envs observed, once per call."""
-        view = self._view
-        observe_into(
-            self._full_state, view.sensors, view.state, view.speed_m_s, self.prev_action,
-            view.road_m, view.road_spacing_m, view.start_m, view.car_time_s, self._preview,
-            self.preference, self.config.reward.preference, self.velocity_estimate_m_s,
-            self._use_estimate, self._obs,
-        )  # fmt: skip
+        if not self._obs_fresh:  # after a reset (the fused step leaves its observations)
+            view = self._view
+            observe_into(
+                self._full_state, view.sensors, view.state, view.speed_m_s, self.prev_action,
+                view.road_m, view.road_spacing_m, view.start_m, view.car_time_s, self._preview,
+                self.preference, self.config.reward.preference, self.velocity_estimate_m_s,
+                self._use_estimate, self._obs,
+            )  # fmt: skip
+            self._obs_fresh = True
         rows = range(self.n_envs) if envs is None else list(envs)
         obs = self._obs.copy() if envs is None else self._obs[rows]
         if self._has_noise:
@@ -254,38 +335,42 @@ class QuarterCarTask:
     def step(self, actions: np.ndarray, copy: bool = True) -> tuple:
         """Apply actions (n_envs values) for one control interval. Returns (reward, terms
         (n_envs, 5) in the order of REWARD_TERMS, terminated, truncated, clipped, load ohm);
-        with ``copy=False`` the float arrays are work buffers overwritten by the next step.
-        An env whose car failed in the step (see :meth:`failed`) is terminated."""
+        with ``copy=False`` they are work buffers overwritten by the next step. One compiled
+        call (:func:`._kernels._env_step`) does it all and leaves the observations for
+        :meth:`observe`. An env whose car failed in the step (see :meth:`failed`) is
+        terminated."""
         raw = np.asarray(actions, dtype=np.float64).reshape(self.n_envs)
-        applied, load, clipped = self._applied, self._load, self._clipped
-        if not apply_actions(raw, self.prev_action, self._max_change, *self.damping_range,
-                             self._log_scale, self._gain, self._r_a, applied, load,
-                             clipped):  # fmt: skip
-            raise ValueError(f"action must be finite; got {raw.tolist()}")
-        failing = self.sim.step_trusted(load)
-        self.prev_action[:] = applied
-        self.steps += 1
-        if self._use_estimate:
-            self._update_estimate()
-        cfg, view = self.config, self._view
-        interval_terms(
-            view.stats, view.state, self._snapshot, self.dt, cfg.reward.travel_scale_m,
-            view.static_tire_load_n, self._weights, self.preference, cfg.reward.preference,
-            self._terms, self._reward, self._hits,
-        )  # fmt: skip
-        truncated = self.steps >= cfg.episode_steps
-        if cfg.termination.on_end_stop_hit:
-            terminated = self._hits > 0
-            truncated &= ~terminated
+        floats, ints = self._pack.float_buffer, self._pack.int_buffer
+        if self._fused:
+            code = step_one_env(*self._sim_args, floats, ints, self._flags, raw, self._obs)
         else:
-            terminated = self._no_flags.copy()
-        if failing:  # a frozen car cannot go on: its episode ends, the others are untouched
-            terminated |= view.status != FAILURE_NONE
-            truncated &= ~terminated
+            code = BAD_ACTION if not map_actions(floats, ints, self._flags, raw) else 0
+            if code == 0:
+                code = self.sim.step_trusted(self._load)
+                after_interval(*self._sim_args, floats, ints, self._flags, self._obs)
+        if code < 0:
+            if code == BAD_ACTION:
+                raise ValueError(f"action must be finite; got {raw.tolist()}")
+            self.sim.raise_off_road()
+        self._obs_fresh = True
+        flags = self._terminated, self._truncated
         if copy:
-            return (self._reward.copy(), self._terms.copy(), terminated, truncated,
-                    clipped.copy(), load.copy())  # fmt: skip
-        return self._reward, self._terms, terminated, truncated, clipped, load
+            return (self._reward.copy(), self._terms.copy(), flags[0].copy(), flags[1].copy(),
+                    self._clipped.copy(), self._load.copy())  # fmt: skip
+        return self._reward, self._terms, *flags, self._clipped, self._load
+
+    @property
+    def fused_step(self) -> bool:
+        """Whether a step is one compiled call (:func:`._kernels.step_one_env`: a single env's
+        default, as dispatch dominates there); else three around ``sim.step_trusted``
+        (bit-identical; hooks on the simulator's step see it)."""
+        return self._fused
+
+    @fused_step.setter
+    def fused_step(self, value: bool) -> None:
+        if value and self.n_envs != 1:
+            raise ValueError(f"the fused step is for a single env; this task has {self.n_envs}")
+        self._fused = bool(value)
 
     def failed(self) -> np.ndarray:
         """Which envs' cars failed (frozen in their last valid state until their reset)."""

@@ -120,7 +120,7 @@ class QuarterCarRSAVectorEnv(VectorEnv):
         # The restarting columns are advanced too (one wasted interval on their old road, or
         # none for a frozen car) and then reset, so that the kernel call stays one for all.
         reward, terms, terminated, truncated, clipped, load = self.task.step(actions, copy=False)
-        reward = reward.copy()
+        reward, terminated, truncated = reward.copy(), terminated.copy(), truncated.copy()
         if restarting:
             ended = np.flatnonzero(restart).tolist()
             self.task.reset(ended, [None] * len(ended), [None] * len(ended))
@@ -139,7 +139,7 @@ class QuarterCarRSAVectorEnv(VectorEnv):
 
     def _step_same_step(self, actions):
         reward, terms, terminated, truncated, clipped, load = self.task.step(actions, copy=False)
-        reward = reward.copy()
+        reward, terminated, truncated = reward.copy(), terminated.copy(), truncated.copy()
         obs = self.task.observe()
         done = terminated | truncated
         if not done.any():

@@ -21,12 +21,12 @@ every car's arithmetic the one it has alone (``docs/physics.md`` §10, ``docs/pe
 from __future__ import annotations
 
 import math
-import types
 
 import numba
 import numpy as np
 
 from ..metrics.iso2631 import WK_PAIRS, filter_step
+from ._jit import JIT, borrowed, compiled_variant
 from .absorber import A_IND, RSA_KIND
 from .chunk import (
     I_BRANCHES,
@@ -181,7 +181,8 @@ SMALL_CHUNK = 8
 SMALL_BATCH = 64
 LARGE_BATCH = 256
 
-_JIT = {"cache": True, "error_model": "numpy"}
+_JIT = JIT
+_ONE_CAR = False  # advance_one_car's constant
 
 
 @numba.njit(inline="always", **_JIT)
@@ -577,15 +578,34 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
     chunk, its neighbours or the thread. ``work`` and ``iwork`` (:func:`work_arrays`) are the
     chunks' work arrays, allocated once per batch: allocating them per call cost page faults
     and, for one car, a tenth of the call."""
+    # the arguments outlive the call: their aliases need no reference counts (_jit.borrowed)
+    y, veh, ap, road, distance0, speed = (
+        borrowed(y),
+        borrowed(veh),
+        borrowed(ap),
+        borrowed(road),
+        borrowed(distance0),
+        borrowed(speed),
+    )
+    t0, rk_a, rk_b, rk_c = borrowed(t0), borrowed(rk_a), borrowed(rk_b), borrowed(rk_c)
+    wk_blocks, wk_b, wk_c = borrowed(wk_blocks), borrowed(wk_b), borrowed(wk_c)
+    wk_state, stats, battery = borrowed(wk_state), borrowed(stats), borrowed(battery)
+    battery_params, status, sensors = borrowed(battery_params), borrowed(status), borrowed(sensors)
+    work, iwork, command, trace = (
+        borrowed(work),
+        borrowed(iwork),
+        borrowed(command),
+        borrowed(trace),
+    )
     n_cars = y.shape[0]
     stages = rk_b.shape[0]
     inductive = kind == RSA_KIND and ap[A_IND] > 0.0
     kinked = reverses_with_kink(kind)
-    width = chunk_width(n_cars)
+    width = 1 if _ONE_CAR else chunk_width(n_cars)
     n_chunks = (n_cars + width - 1) // width
     for chunk in numba.prange(n_chunks):
         first = chunk * width
-        count = min(first + width, n_cars) - first
+        count = 1 if _ONE_CAR else min(first + width, n_cars) - first
         w = rows(work[chunk])
         iw = int_rows(iwork[chunk])
         for c in range(count):
@@ -882,18 +902,12 @@ def _record(row, t, w, c, a_w):
     row[9] = w[R_AUX + X_STROKE, c]
 
 
-def _renamed(function, name):
-    """A copy of ``function`` under another name: numba's on-disk cache is keyed by the
-    function's name, so the serial and parallel compilations need distinct names."""
-    copy = types.FunctionType(function.__code__, function.__globals__, name)
-    copy.__qualname__ = name
-    return copy
-
-
 advance_serial = numba.njit(**_JIT)(_advance_cars)
-advance_parallel = numba.njit(parallel=True, **_JIT)(
-    _renamed(_advance_cars, "_advance_cars_parallel")
-)
+advance_parallel = compiled_variant(_advance_cars, "_advance_cars_parallel", parallel=True)
+#: one car, the chunk's width a constant 1 so that the passes compile to straight-line code
+#: (one car's ten physics steps 4.9 -> 3.6 us): inlined into its callers (the fused env step)
+advance_one_car = compiled_variant(_advance_cars, "_advance_one_car", inline="always",
+                                   _ONE_CAR=True)  # fmt: skip
 #: From this many cars on, the batch is advanced on all cores.
 PARALLEL_MIN_CARS = 16
 
@@ -916,6 +930,7 @@ __all__ = [
     "OSCILLATION_STEP",
     "PARALLEL_MIN_CARS",
     "RK_METHODS",
+    "advance_one_car",
     "advance_parallel",
     "advance_serial",
     "energies",

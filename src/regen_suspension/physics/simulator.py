@@ -42,6 +42,21 @@ from .integrator import (
     substeps_for,
     work_arrays,
 )
+from .interval import (
+    C_INTERVAL,
+    C_ROAD_LIMIT,
+    C_SPACING,
+    C_STEP,
+    C_TIME,
+    C_WK_D,
+    FLOATS,
+    INTS,
+    N_CLOCK,
+    N_KIND,
+    N_SETUP,
+    N_SUBSTEPS,
+    ROAD_LIMIT_TOLERANCE,
+)
 from .layout import (  # noqa: F401  (re-exported: the layout is part of this module's API)
     B_CURTAILED,
     B_SOC,
@@ -82,6 +97,7 @@ from .layout import (  # noqa: F401  (re-exported: the layout is part of this mo
     ZU,
 )
 from .limits import MAX_ROAD_BATCH_BYTES, check_speed, check_time_steps
+from .packing import Pack
 from .quarter_car import Installation, QuarterCar, car_kernel_parameters
 from .road import RoadProfile, blend_in, road_elevations
 
@@ -212,6 +228,16 @@ def _check_battery_matches(absorber: Absorber, battery: Battery) -> None:
             f"battery.nominal_voltage_v={battery.nominal_voltage_v} V differs from the RSA "
             f"converter's bus_voltage_v={converter.bus_voltage_v} V"
         )
+
+
+#: the simulator's attributes that are views of its pack, and their names there
+_PACKED_ATTRIBUTES = {
+    "y": "y", "veh": "veh", "absorber_params": "absorber_params", "distance0": "distance0",
+    "speed": "speed", "car_time": "car_time", "wk_state": "wk_state", "stats": "stats",
+    "battery_state": "battery_state", "_battery_params": "battery_params",
+    "sensors": "sensors", "_held_command": "held_command", "_static_load": "static_load",
+    "_clock": "clock", "status": "status",
+}  # fmt: skip
 
 
 class StrokeLimitError(RuntimeError):
@@ -380,7 +406,6 @@ class QuarterCarSimulator:
         self.n_cars = n
         self._zero_command = np.zeros(n)
         self._last_command = (None, None)
-        self.time = 0.0
         self.car_time = np.zeros(n)  # time since each car's (re)start (s)
         self.y = np.zeros((n, N_STATE))
         z0 = road_elevations(self.road, self.spacing, self.distance0)
@@ -399,12 +424,10 @@ class QuarterCarSimulator:
             [self.battery.converter_efficiency, self.battery.capacity_j]
         )
         self._static_load = np.array([v.static_tire_load_n for v in vehicles])
-        # the first time any car would run off its road
-        self._road_time_limit = float(np.min((self.road_length - self.distance0) / self.speed))
-        self._advance = advance_parallel if n >= PARALLEL_MIN_CARS else advance_serial
         self._no_trace = np.zeros((1, 1, N_TRACE))
-        self._held_command = self._zero_command
-        self._bind_kernel_state()
+        self._pack_kernel_state()
+        # the first time any car would run off its road
+        self._clock[C_ROAD_LIMIT] = np.min((self.road_length - self.distance0) / self.speed)
         self._kernel(self._zero_command, 0, None)  # zero steps: fills the sensors at rest
 
     def reset_cars(
@@ -466,7 +489,7 @@ class QuarterCarSimulator:
         self.battery_state[cars] = 0.0
         self.battery_state[cars, B_SOC] = self.battery.initial_state_of_charge
         self.initial_energy[cars] = self._mechanical_energy()[cars]
-        self._road_time_limit = self.time + float(
+        self._clock[C_ROAD_LIMIT] = self.time + float(
             np.min((self.road_length - self.distance0) / self.speed - self.car_time)
         )
         self._bind_kernel_state()  # the road array may have grown
@@ -574,19 +597,24 @@ class QuarterCarSimulator:
         car is frozen in its last valid state with ``status[car]`` set (``FAILURE_*``, see
         :meth:`failure_reason`) until :meth:`reset_cars` restarts it, while the others go on.
         Returns the worst status of the batch (0: every car runs)."""
-        n_sub = self._substeps
-        t_end = self.time + self._interval
-        if t_end > self._road_time_limit * (1 + 1e-12):
-            left = (self.road_length - self.distance0) / self.speed - self.car_time
-            i = int(np.argmin(left))
-            raise ValueError(
-                f"car {i} runs off its road {left[i]:.6g} s from now: its profile is "
-                f"{self.road_length[i]:.6g} m long from the start at {self.distance0[i]:.6g} m"
-            )
-        code = self._kernel(cmd, n_sub, trace)
-        self._held_command = cmd
-        self.time = t_end
+        clock = self._clock  # (the compiled twin for one car: interval.interval_one_car)
+        t_end = clock[C_TIME] + self._interval
+        if t_end > clock[C_ROAD_LIMIT] * (1 + ROAD_LIMIT_TOLERANCE):
+            self.raise_off_road()
+        code = self._kernel(cmd, self._substeps, trace)
+        if cmd is not self._held_command:
+            self._held_command[:] = cmd
+        clock[C_TIME] = t_end
         return code
+
+    def raise_off_road(self) -> None:
+        """The error of a step that would take a car off its road (nothing was advanced)."""
+        left = (self.road_length - self.distance0) / self.speed - self.car_time
+        i = int(np.argmin(left))
+        raise ValueError(
+            f"car {i} runs off its road {left[i]:.6g} s from now: its profile is "
+            f"{self.road_length[i]:.6g} m long from the start at {self.distance0[i]:.6g} m"
+        )
 
     def _kernel(self, command: np.ndarray, n_sub: int, trace: np.ndarray | None) -> int:
         """Advance by ``n_sub`` physics steps (the cars' clocks too); the worst status code."""
@@ -595,15 +623,73 @@ class QuarterCarSimulator:
         return self._advance(*self._kernel_state, command, n_sub, trace, True)
 
     def _bind_kernel_state(self) -> None:
-        """The kernel's arrays (updated in place) and constants, bound once per reset."""
+        """The kernel's arguments but the command and steps: the pack's views and the road."""
+        v = self._pack.views
+        clock, setup = v["clock"], v["setup"]
+        self._kernel_state = (
+            self.y, self.veh, int(setup[N_KIND]), self.absorber_params, self.road,
+            float(clock[C_SPACING]), self.distance0, self.speed, self.car_time,
+            float(clock[C_STEP]), v["rk_a"], v["rk_b"], v["rk_c"], v["wk_blocks"], v["wk_b"],
+            v["wk_c"], float(clock[C_WK_D]), self.wk_state, self.stats, self.battery_state,
+            self._battery_params, self.status, self.sensors, v["work"], v["iwork"],
+        )  # fmt: skip
+
+    def _pack_kernel_state(self) -> None:
+        """Move the kernel's arrays into one pack (:mod:`.packing`), the attributes made its
+        views, so that a compiled caller takes them all in two arguments
+        (:func:`.interval.interval_one_car`): once per :meth:`reset` (:meth:`reset_cars`
+        updates them in place; the road is apart, as it may grow)."""
         rk_a, rk_b, rk_c = self._rk
         wk = self.wk
-        self._kernel_state = (
-            self.y, self.veh, self.kind, self.absorber_params, self.road, self.spacing,
-            self.distance0, self.speed, self.car_time, self.config.physics_step_s, rk_a, rk_b,
-            rk_c, wk.blocks, wk.b, wk.c, wk.d, self.wk_state, self.stats, self.battery_state,
-            self._battery_params, self.status, self.sensors, *work_arrays(self.n_cars),
+        work, iwork = work_arrays(self.n_cars)
+        clock = np.zeros(N_CLOCK)
+        clock[C_SPACING], clock[C_STEP] = self.spacing, self.config.physics_step_s
+        clock[C_INTERVAL], clock[C_WK_D] = self._interval, wk.d
+        setup = np.zeros(N_SETUP, dtype=np.int64)
+        setup[N_KIND], setup[N_SUBSTEPS] = self.kind, self._substeps
+        arrays = dict(
+            y=self.y, veh=self.veh, absorber_params=self.absorber_params,
+            distance0=self.distance0, speed=self.speed, car_time=self.car_time, rk_a=rk_a,
+            rk_b=rk_b, rk_c=rk_c, wk_blocks=wk.blocks, wk_b=wk.b, wk_c=wk.c,
+            wk_state=self.wk_state, stats=self.stats, battery_state=self.battery_state,
+            battery_params=self._battery_params, sensors=self.sensors, work=work,
+            held_command=self._zero_command, static_load=self._static_load, clock=clock,
+            status=self.status, iwork=iwork, setup=setup,
         )  # fmt: skip
+        self._pack = Pack([(k, arrays[k]) for k in FLOATS], [(k, arrays[k]) for k in INTS])
+        self._advance = advance_parallel if self.n_cars >= PARALLEL_MIN_CARS else advance_serial
+        self._take_views()
+
+    def _take_views(self) -> None:
+        """The attributes that are the pack's views, then the kernel's arguments."""
+        for attribute, name in _PACKED_ATTRIBUTES.items():
+            setattr(self, attribute, self._pack.views[name])
+        self._bind_kernel_state()
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        if "_pack" in state:  # the views travel in the pack (packing.Pack)
+            for attribute in (*_PACKED_ATTRIBUTES, "_kernel_state"):
+                del state[attribute]
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        if "_pack" in state:
+            self._take_views()
+
+    @property
+    def time(self) -> float:
+        """The batch's clock (s) since :meth:`reset`."""
+        return float(self._clock[C_TIME]) if self.n_cars else 0.0
+
+    def packed(self) -> tuple[np.ndarray, np.ndarray]:
+        """The pack's float and int buffers (:mod:`.interval`'s slots) for compiled callers,
+        valid until the next :meth:`reset`; with :attr:`road` (valid until the next reset or
+        :meth:`reset_cars`) they are the arguments of :func:`.interval.interval_one_car`."""
+        if self.n_cars == 0:
+            raise RuntimeError("call reset() before packed()")
+        return self._pack.float_buffer, self._pack.int_buffer
 
     def failure_reason(self, car: int) -> str | None:
         """Why car ``car`` stopped (None if it runs), with its own clock: the time since its
