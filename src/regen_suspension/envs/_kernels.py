@@ -186,10 +186,14 @@ def observe_into(
 # -- the fused step ----------------------------------------------------------------------------
 # Slots of the task's pack (:mod:`regen_suspension.physics.packing`): floats, then ints
 TASK_FLOATS = ("prev_action", "applied", "load", "snapshot", "terms", "reward", "hits",
-               "preference", "estimate", "weights", "preview", "constants")  # fmt: skip
+               "preference", "estimate", "weights", "preview", "constants", "report")  # fmt: skip
 TASK_INTS = ("steps", "setup")
 (P_PREV, P_APPLIED, P_LOAD, P_SNAPSHOT, P_TERMS, P_REWARD, P_HITS, P_PREFERENCE, P_ESTIMATE,
- P_WEIGHTS, P_PREVIEW, P_CONSTANTS, P_STEPS, P_SETUP) = range(14)  # fmt: skip
+ P_WEIGHTS, P_PREVIEW, P_CONSTANTS, P_REPORT, P_STEPS, P_SETUP) = range(15)  # fmt: skip
+#: the first env's step as one row (a single env reads it in one call): the reward, its terms
+#: (in T_* order), the load (ohm), the episode time (s), terminated, truncated, clipped (0/1)
+REPORT_REWARD, REPORT_TERMS, REPORT_LOAD, REPORT_TIME, REPORT_FLAGS = 0, 1, 6, 7, 8
+N_REPORT = 11
 # the constants: the action map's, the control interval (s), the travel scale (m), the
 # body-velocity estimate's decay and gain (s) per interval
 (K_MAX_CHANGE, K_DAMPING_LO, K_DAMPING_HI, K_GAIN, K_R_A, K_DT, K_TRAVEL_SCALE,
@@ -248,12 +252,20 @@ def _after_interval(sim_floats, sim_ints, road, floats, ints, flags, obs):
         flags[F_TERMINATED, env] = terminated
         flags[F_TRUNCATED, env] = steps[env] >= setup[K_EPISODE_STEPS] and not terminated
     clock = view1(sim_floats, sim_ints, CLOCK)
+    car_time = view1(sim_floats, sim_ints, CAR_TIME)
     observe_into(
         setup[K_FULL_STATE] != 0, sensors, y, view1(sim_floats, sim_ints, SPEED), prev, road,
-        clock[C_SPACING], view1(sim_floats, sim_ints, DISTANCE0),
-        view1(sim_floats, sim_ints, CAR_TIME), view1(floats, ints, P_PREVIEW), preference,
-        use_preference, estimate, use_estimate, obs,
+        clock[C_SPACING], view1(sim_floats, sim_ints, DISTANCE0), car_time,
+        view1(floats, ints, P_PREVIEW), preference, use_preference, estimate, use_estimate, obs,
     )  # fmt: skip
+    report, terms = view1(floats, ints, P_REPORT), view2(floats, ints, P_TERMS)
+    report[REPORT_REWARD] = view1(floats, ints, P_REWARD)[0]
+    for term in range(N_TERMS):
+        report[REPORT_TERMS + term] = terms[0, term]
+    report[REPORT_LOAD] = view1(floats, ints, P_LOAD)[0]
+    report[REPORT_TIME] = car_time[0]
+    for row in range(3):
+        report[REPORT_FLAGS + row] = flags[row, 0]
 
 
 @numba.njit(**JIT)

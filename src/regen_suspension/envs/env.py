@@ -159,7 +159,7 @@ class QuarterCarRSAEnv(gym.Env):
         super().reset(seed=seed)
         self.task.reset([0], [seed], [options])
         self._needs_reset = False
-        return self.task.observe()[0], self._reset_info()
+        return self.task.observe_row(0), self._reset_info()
 
     def _reset_info(self) -> dict[str, Any]:
         info = {"road_class": self.task.road_class[0], "speed_m_s": float(self.task.speed_m_s[0]),
@@ -173,25 +173,24 @@ class QuarterCarRSAEnv(gym.Env):
     def step(self, action):
         if self._needs_reset:
             raise RuntimeError("the episode has ended (or never started): call reset()")
-        reward, terms, terminated, truncated, clipped, load = self.task.step(action, copy=False)
-        done_by_failure, done_by_time = bool(terminated[0]), bool(truncated[0])
-        self._needs_reset = done_by_failure or done_by_time
-        comfort, energy, travel, end_stop, road_holding = terms[0].tolist()  # Python floats
+        reward, terms, terminated, truncated, clipped, load, time = self.task.step_single(action)
+        self._needs_reset = terminated or truncated
+        comfort, energy, travel, end_stop, road_holding = terms
         info = {
             "reward_comfort": comfort,
             "reward_energy": energy,
             "reward_travel": travel,
             "reward_end_stop": end_stop,
             "reward_road_holding": road_holding,
-            "action_clipped": bool(clipped[0]),
-            "load_resistance_ohm": float(load[0]),
-            "episode_time_s": float(self.task.episode_time_s[0]),
+            "action_clipped": clipped,
+            "load_resistance_ohm": load,
+            "episode_time_s": time,
         }
         if self._needs_reset:
-            if done_by_failure and self.task.failed()[0]:
+            if terminated and self.task.failed()[0]:
                 info["failure"] = self.task.failure_reason(0)
             info["episode_metrics"] = self.task.episode_metrics(0)
-        return self.task.observe()[0], float(reward[0]), done_by_failure, done_by_time, info
+        return self.task.observe_row(0), reward, terminated, truncated, info
 
     def episode_metrics(self) -> dict[str, float]:
         """Benchmark metrics of the current episode (ISO 2631-1 a_w, energy, travel, ...)."""

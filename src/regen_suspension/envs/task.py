@@ -41,6 +41,7 @@ from ._kernels import (
     K_USE_ESTIMATE,
     K_USE_PREFERENCE,
     N_CONSTANTS,
+    N_REPORT,
     N_SETUP,
     N_TERMS,
     TASK_FLOATS,
@@ -62,7 +63,7 @@ _PACKED_ATTRIBUTES = {
     "prev_action": "prev_action", "preference": "preference", "steps": "steps",
     "velocity_estimate_m_s": "estimate", "_snapshot": "snapshot", "_applied": "applied",
     "_load": "load", "_terms": "terms", "_reward": "reward", "_hits": "hits",
-    "_preview": "preview",
+    "_preview": "preview", "_report": "report",
 }  # fmt: skip
 
 
@@ -124,11 +125,13 @@ class QuarterCarTask:
             hits=np.zeros(n), preference=np.zeros(n), estimate=np.zeros(n),
             weights=np.array([cfg.reward.weights[t] for t in REWARD_TERMS]),
             preview=np.array(cfg.observation.preview_distances_m, dtype=np.float64),
-            constants=constants, steps=np.zeros(n, dtype=np.int64), setup=setup,
+            constants=constants, report=np.zeros(N_REPORT), steps=np.zeros(n, dtype=np.int64),
+            setup=setup,
         )  # fmt: skip
         self._pack = Pack([(k, arrays[k]) for k in TASK_FLOATS],
                           [(k, arrays[k]) for k in TASK_INTS])  # fmt: skip
         self._flags = np.zeros((3, n), dtype=np.uint8)
+        self._raw = np.zeros(1)  # a single env's action
         self._take_views()
 
     def _take_views(self) -> None:
@@ -314,7 +317,26 @@ class QuarterCarTask:
     def observe(self, envs: Sequence[int] | None = None) -> np.ndarray:
         """Observations (float32, channels :attr:`channels`, then β if used) of every env, or
         of ``envs`` only: sensor noise is drawn for the envs observed, once per call."""
-        if not self._obs_fresh:  # after a reset (the fused step leaves its observations)
+        self._observe_into()
+        rows = range(self.n_envs) if envs is None else list(envs)
+        obs = self._obs.copy() if envs is None else self._obs[rows]
+        if self._has_noise:
+            for row, env in enumerate(rows):
+                obs[row, : self._noise.size] += self._sensor_noise(env)
+        return obs
+
+    def observe_row(self, env: int) -> np.ndarray:
+        """:meth:`observe` of env ``env`` alone (its row)."""
+        self._observe_into()
+        obs = self._obs[env].copy()
+        if self._has_noise:
+            obs[: self._noise.size] += self._sensor_noise(env)
+        return obs
+
+    def _observe_into(self) -> None:
+        """The observations of the present state into ``_obs``, unless the last step left
+        them there (every step does; a reset does not)."""
+        if not self._obs_fresh:
             view = self._view
             observe_into(
                 self._full_state, view.sensors, view.state, view.speed_m_s, self.prev_action,
@@ -323,13 +345,9 @@ class QuarterCarTask:
                 self._use_estimate, self._obs,
             )  # fmt: skip
             self._obs_fresh = True
-        rows = range(self.n_envs) if envs is None else list(envs)
-        obs = self._obs.copy() if envs is None else self._obs[rows]
-        if self._has_noise:
-            for row, env in enumerate(rows):
-                noise = self._streams[env][2].normal(0.0, 1.0, self._noise.size) * self._noise
-                obs[row, : self._noise.size] += noise
-        return obs
+
+    def _sensor_noise(self, env: int) -> np.ndarray:
+        return self._streams[env][2].normal(0.0, 1.0, self._noise.size) * self._noise
 
     # -- stepping ------------------------------------------------------------------------------
     def step(self, actions: np.ndarray, copy: bool = True) -> tuple:
@@ -339,7 +357,11 @@ class QuarterCarTask:
         call (:func:`._kernels._env_step`) does it all and leaves the observations for
         :meth:`observe`. An env whose car failed in the step (see :meth:`failed`) is
         terminated."""
-        raw = np.asarray(actions, dtype=np.float64).reshape(self.n_envs)
+        if type(actions) is np.ndarray and actions.size == 1 == self.n_envs:
+            raw = self._raw  # (numpy's conversion of a whole array costs more than the step)
+            raw[0] = actions.item()
+        else:
+            raw = np.asarray(actions, dtype=np.float64).reshape(self.n_envs)
         floats, ints = self._pack.float_buffer, self._pack.int_buffer
         if self._fused:
             code = step_one_env(*self._sim_args, floats, ints, self._flags, raw, self._obs)
@@ -358,6 +380,15 @@ class QuarterCarTask:
             return (self._reward.copy(), self._terms.copy(), flags[0].copy(), flags[1].copy(),
                     self._clipped.copy(), self._load.copy())  # fmt: skip
         return self._reward, self._terms, *flags, self._clipped, self._load
+
+    def step_single(self, action) -> tuple:
+        """:meth:`step` of a task of one env, in Python values: (reward, the terms (a list
+        in the order of REWARD_TERMS), terminated, truncated, clipped, load (ohm), episode
+        time (s)); read from one row that the step leaves (``_kernels.REPORT_*``)."""
+        self.step(action, copy=False)
+        reward, *rest = self._report.tolist()
+        terms, (load, time, terminated, truncated, clipped) = rest[:N_TERMS], rest[N_TERMS:]
+        return reward, terms, terminated != 0, truncated != 0, clipped != 0, load, time
 
     @property
     def fused_step(self) -> bool:

@@ -671,8 +671,12 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
                     if iw[I_RUN, c] != 0:
                         i = first + c
                         _record(trace[i, step], t0[i] + step * h, w, c, w[R_AW, c])
-            # the remaining stages, pass by pass over the chunk
-            for st in range(1, stages):
+            # the remaining stages, pass by pass over the chunk (unless every car takes
+            # sub-steps, as on a top mount: what the passes compute for those is discarded)
+            fast = 0
+            for c in range(count):
+                fast += iw[I_FAST, c]
+            for st in range(1, stages if fast > 0 else 1):
                 for c in range(np.uint64(count)):
                     _stage_state(w, c, st, h, rk_a)
                 for c in range(count):
@@ -687,7 +691,8 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
                 for c in range(np.uint64(count)):
                     iw[I_CODE, c] = max(iw[I_CODE, c], int(w[R_TMP + T_STATUS, c]))
                     _wheel_add(w, c, rk_b[st], w[R_AUXD + X_FT, c], w[R_YST + VU, c])
-            _combine_rows(w, iw, I_FAST, h, 0, count)
+            if fast > 0:
+                _combine_rows(w, iw, I_FAST, h, 0, count)
             for c in range(count):
                 i = first + c
                 if iw[I_RUN, c] == 0:
