@@ -44,6 +44,11 @@ from ._kernels import (
     N_REPORT,
     N_SETUP,
     N_TERMS,
+    REPORT_FLAGS,
+    REPORT_LOAD,
+    REPORT_REWARD,
+    REPORT_TERMS,
+    REPORT_TIME,
     TASK_FLOATS,
     TASK_INTS,
     after_interval,
@@ -142,13 +147,20 @@ class QuarterCarTask:
         self._terminated, self._truncated = flags[F_TERMINATED], flags[F_TRUNCATED]
         self._clipped = flags[F_CLIPPED]
         if self._started:  # bound at every reset
-            self._view = self.sim.kernel_view()
-            self._sim_args = (*self.sim.packed(), self._view.road_m)
+            self._bind_step_arguments()
+
+    def _bind_step_arguments(self) -> None:
+        """The simulator's arrays and the compiled step's arguments, at every reset (a reset
+        may replace the arrays: a longer road)."""
+        self._view = self.sim.kernel_view()
+        self._sim_args = (*self.sim.packed(), self._view.road_m)
+        self._step_args = (*self._sim_args, self._pack.float_buffer, self._pack.int_buffer,
+                           self._flags, self._raw, self._obs)  # fmt: skip
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()  # the views travel in the packs (physics.packing.Pack)
         for attribute in (*_PACKED_ATTRIBUTES, "_terminated", "_truncated", "_clipped",
-                          "_view", "_sim_args"):  # fmt: skip
+                          "_view", "_sim_args", "_step_args"):  # fmt: skip
             state.pop(attribute, None)
         return state
 
@@ -258,8 +270,7 @@ class QuarterCarTask:
                                 vehicles=vehicles if randomized else None)  # fmt: skip
         for env, vehicle in zip(envs, vehicles, strict=True):
             self.vehicles[env] = vehicle
-        self._view = self.sim.kernel_view()  # a reset may replace the arrays (a longer road)
-        self._sim_args = (*self.sim.packed(), self._view.road_m)
+        self._bind_step_arguments()
         self._obs_fresh = False
         if self._use_estimate:
             self._start_estimate(list(envs))
@@ -353,28 +364,10 @@ class QuarterCarTask:
     def step(self, actions: np.ndarray, copy: bool = True) -> tuple:
         """Apply actions (n_envs values) for one control interval. Returns (reward, terms
         (n_envs, 5) in the order of REWARD_TERMS, terminated, truncated, clipped, load ohm);
-        with ``copy=False`` they are work buffers overwritten by the next step. One compiled
-        call (:func:`._kernels._env_step`) does it all and leaves the observations for
-        :meth:`observe`. An env whose car failed in the step (see :meth:`failed`) is
-        terminated."""
-        if type(actions) is np.ndarray and actions.size == 1 == self.n_envs:
-            raw = self._raw  # (numpy's conversion of a whole array costs more than the step)
-            raw[0] = actions.item()
-        else:
-            raw = np.asarray(actions, dtype=np.float64).reshape(self.n_envs)
-        floats, ints = self._pack.float_buffer, self._pack.int_buffer
-        if self._fused:
-            code = step_one_env(*self._sim_args, floats, ints, self._flags, raw, self._obs)
-        else:
-            code = BAD_ACTION if not map_actions(floats, ints, self._flags, raw) else 0
-            if code == 0:
-                code = self.sim.step_trusted(self._load)
-                after_interval(*self._sim_args, floats, ints, self._flags, self._obs)
-        if code < 0:
-            if code == BAD_ACTION:
-                raise ValueError(f"action must be finite; got {raw.tolist()}")
-            self.sim.raise_off_road()
-        self._obs_fresh = True
+        with ``copy=False`` they are work buffers overwritten by the next step. The step
+        leaves the observations for :meth:`observe`. An env whose car failed in the step (see
+        :meth:`failed`) is terminated."""
+        self._advance(actions)
         flags = self._terminated, self._truncated
         if copy:
             return (self._reward.copy(), self._terms.copy(), flags[0].copy(), flags[1].copy(),
@@ -385,10 +378,35 @@ class QuarterCarTask:
         """:meth:`step` of a task of one env, in Python values: (reward, the terms (a list
         in the order of REWARD_TERMS), terminated, truncated, clipped, load (ohm), episode
         time (s)); read from one row that the step leaves (``_kernels.REPORT_*``)."""
-        self.step(action, copy=False)
-        reward, *rest = self._report.tolist()
-        terms, (load, time, terminated, truncated, clipped) = rest[:N_TERMS], rest[N_TERMS:]
-        return reward, terms, terminated != 0, truncated != 0, clipped != 0, load, time
+        self._advance(action)
+        v = self._report.tolist()
+        flag = REPORT_FLAGS
+        return (v[REPORT_REWARD], v[REPORT_TERMS : REPORT_TERMS + N_TERMS], v[flag] != 0,
+                v[flag + 1] != 0, v[flag + 2] != 0, v[REPORT_LOAD], v[REPORT_TIME])  # fmt: skip
+
+    def _advance(self, actions) -> None:
+        """The step's work: one compiled call (``_kernels.step_one_env``) if fused, else three
+        around the simulator's step; an error for a non-finite action or a car that would run
+        off its road, with nothing advanced."""
+        if self._fused:
+            if type(actions) is np.ndarray and actions.size == 1:
+                self._raw[0] = actions.item()  # (numpy's conversion costs more than the step)
+            else:
+                self._raw[:] = np.asarray(actions, dtype=np.float64).reshape(1)
+            raw = self._raw
+            code = step_one_env(*self._step_args)
+        else:
+            raw = np.asarray(actions, dtype=np.float64).reshape(self.n_envs)
+            floats, ints = self._pack.float_buffer, self._pack.int_buffer
+            code = BAD_ACTION if not map_actions(floats, ints, self._flags, raw) else 0
+            if code == 0:
+                code = self.sim.step_trusted(self._load)
+                after_interval(*self._sim_args, floats, ints, self._flags, self._obs)
+        self._obs_fresh = code >= 0
+        if code < 0:
+            if code == BAD_ACTION:
+                raise ValueError(f"action must be finite; got {raw.tolist()}")
+            self.sim.raise_off_road()
 
     @property
     def fused_step(self) -> bool:
