@@ -6,13 +6,16 @@ observation, reward, termination and action options, autoresets, failures and ba
 from __future__ import annotations
 
 import pickle
+import warnings
 
 import numpy as np
 import pytest
 
+from regen_suspension.agents.training import CheckpointError, _reading
 from regen_suspension.envs.env import QuarterCarRSAEnv
 from regen_suspension.envs.task import QuarterCarTask
 from regen_suspension.envs.vector_env import QuarterCarRSAVectorEnv
+from regen_suspension.physics.packing import IncompatibleStateError
 
 SOFT_STOPS = {"stiffness_n_per_m": 1e3, "cubic_stiffness_n_per_m3": 0.0,
               "solid_stiffness_n_per_m": 0.0, "damping_n_s_per_m": 0.0}  # fmt: skip
@@ -141,3 +144,33 @@ def test_a_pickled_env_keeps_its_packs_connected():
     for _ in range(60):
         action = np.array([-0.6], np.float32)
         assert _same(env.step(action), clone.step(action))
+
+
+@pytest.mark.parametrize("dtype", [np.float16, np.int64, np.bool_, np.complex64])
+def test_either_path_reads_an_action_of_any_dtype_alike(dtype):
+    """The fused step reads a float array by ``.item()``; other dtypes take numpy's
+    conversion to float64, as the batch's path does (a complex one with numpy's warning)."""
+    steps = []
+    for fused in (True, False):
+        env = QuarterCarRSAEnv(*SPECS["v0"][:1], overrides=SPECS["v0"][1])
+        env.task.fused_step = fused
+        env.reset(seed=4)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            steps.append(env.step(np.array([1], dtype=dtype)))
+        steps.append([w.category for w in caught])
+    assert _same(steps[0], steps[2]) and steps[1] == steps[3]
+
+
+def test_a_state_pickled_before_the_packs_is_refused_clearly(tmp_path):
+    env = QuarterCarRSAEnv(*SPECS["v0"][:1], overrides=SPECS["v0"][1])
+    env.reset(seed=0)
+    for owner in (env.task, env.task.sim):
+        state = owner.__getstate__()
+        del state["_pack"]  # as the code before the packs pickled it
+        with pytest.raises(IncompatibleStateError, match="earlier regen-suspension"):
+            type(owner).__new__(type(owner)).__setstate__(state)
+    # a training checkpoint holding one says so, instead of blaming the file
+    expected = pytest.raises(CheckpointError, match=r"written by other code.*train anew")
+    with expected, _reading(None, 1000, None, tmp_path / "checkpoint.pkl"):
+        raise IncompatibleStateError("a QuarterCarTask pickled by an earlier version")

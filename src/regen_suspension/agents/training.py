@@ -57,6 +57,7 @@ from pydantic import Field
 
 from ..config import FrozenModel
 from ..envs.spec import QuarterCarEnvConfig, load_env_config
+from ..physics.packing import IncompatibleStateError
 from ..provenance import dumps, provenance, write_atomic
 from .ppo_config import PpoHyperparameters, load_hyperparameters
 from .sb3_vec_env import QuarterCarSB3VecEnv
@@ -592,6 +593,9 @@ def _reading(paths: RunPaths, t: int, hp: PpoHyperparameters, path: Path):
     """Any error reading a checkpoint's file as a :class:`CheckpointError` saying what to do."""
     try:
         yield
+    except IncompatibleStateError as error:  # every checkpoint of the run is as old
+        raise CheckpointError(f"{path}: checkpoint {t} was written by other code ({error}); "
+                              "resume it with that code, or train anew") from None  # fmt: skip
     except Exception as error:  # unpickling raises anything: EOFError, KeyError, ...
         earlier = [s for s in paths.complete_checkpoints(hp.normalize_kwargs is not None)
                    if s < t]  # fmt: skip

@@ -16,7 +16,7 @@ from ..metrics.ride import ride_metrics_from_sums
 from ..physics.layout import FAILURE_NONE, SENSOR_NAMES
 from ..physics.limits import check_speed
 from ..physics.load_map import LoadMap
-from ..physics.packing import Pack
+from ..physics.packing import IncompatibleStateError, Pack
 from ..physics.quarter_car import QuarterCar
 from ..physics.road import IsoRoad
 from ..physics.simulator import QuarterCarSimulator, RunSums
@@ -165,6 +165,11 @@ class QuarterCarTask:
         return state
 
     def __setstate__(self, state: dict) -> None:
+        if "_pack" not in state:
+            raise IncompatibleStateError(
+                "a QuarterCarTask pickled by an earlier regen-suspension (before its per-env "
+                "state was packed): restore it with that version, or start anew"
+            )
         self.__dict__.update(state)
         self._take_views()
 
@@ -327,7 +332,9 @@ class QuarterCarTask:
     # -- observations --------------------------------------------------------------------------
     def observe(self, envs: Sequence[int] | None = None) -> np.ndarray:
         """Observations (float32, channels :attr:`channels`, then β if used) of every env, or
-        of ``envs`` only: sensor noise is drawn for the envs observed, once per call."""
+        of ``envs`` only: sensor noise is drawn for the envs observed, once per call. They are
+        those of the state the last step or reset left (the step computes them): a write
+        into the live arrays in between is not seen (change an episode through reset)."""
         self._observe_into()
         rows = range(self.n_envs) if envs is None else list(envs)
         obs = self._obs.copy() if envs is None else self._obs[rows]
@@ -389,7 +396,7 @@ class QuarterCarTask:
         around the simulator's step; an error for a non-finite action or a car that would run
         off its road, with nothing advanced."""
         if self._fused:
-            if type(actions) is np.ndarray and actions.size == 1:
+            if type(actions) is np.ndarray and actions.size == 1 and actions.dtype.kind == "f":
                 self._raw[0] = actions.item()  # (numpy's conversion costs more than the step)
             else:
                 self._raw[:] = np.asarray(actions, dtype=np.float64).reshape(1)

@@ -32,7 +32,10 @@ def borrowed(typingctx, array):
     inlined function is an alias: the kernel for one car spent half its time in these atomic
     updates (each a full barrier, so they also serialize the arithmetic around them; measured
     with ``perf``). An alias taken here has no memory-info, so its counts cost a test and no
-    atomic: only for arrays that outlive the call, as a kernel's arguments do."""
+    atomic, and it keeps nothing alive: take it only of an array whose memory something else
+    holds for the whole call (a kernel's arguments, which the Python caller holds, and views
+    of them), never of one compiled code allocated (a temporary is freed after its last
+    counted use, which may be this call), and never return it."""
     if not isinstance(array, types.Array):
         return None
 

@@ -578,25 +578,16 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
     chunk, its neighbours or the thread. ``work`` and ``iwork`` (:func:`work_arrays`) are the
     chunks' work arrays, allocated once per batch: allocating them per call cost page faults
     and, for one car, a tenth of the call."""
-    # the arguments outlive the call: their aliases need no reference counts (_jit.borrowed)
-    y, veh, ap, road, distance0, speed = (
-        borrowed(y),
-        borrowed(veh),
-        borrowed(ap),
-        borrowed(road),
-        borrowed(distance0),
-        borrowed(speed),
-    )
-    t0, rk_a, rk_b, rk_c = borrowed(t0), borrowed(rk_a), borrowed(rk_b), borrowed(rk_c)
+    # the caller holds the arguments' memory for the call: their aliases need no reference
+    # counts (_jit.borrowed); not the trace's, which a compiled caller may pass as a temporary
+    y, veh, ap, road = borrowed(y), borrowed(veh), borrowed(ap), borrowed(road)
+    distance0, speed, t0 = borrowed(distance0), borrowed(speed), borrowed(t0)
+    rk_a, rk_b, rk_c = borrowed(rk_a), borrowed(rk_b), borrowed(rk_c)
     wk_blocks, wk_b, wk_c = borrowed(wk_blocks), borrowed(wk_b), borrowed(wk_c)
     wk_state, stats, battery = borrowed(wk_state), borrowed(stats), borrowed(battery)
-    battery_params, status, sensors = borrowed(battery_params), borrowed(status), borrowed(sensors)
-    work, iwork, command, trace = (
-        borrowed(work),
-        borrowed(iwork),
-        borrowed(command),
-        borrowed(trace),
-    )
+    battery_params, status = borrowed(battery_params), borrowed(status)
+    sensors, work, iwork = borrowed(sensors), borrowed(work), borrowed(iwork)
+    command = borrowed(command)
     n_cars = y.shape[0]
     stages = rk_b.shape[0]
     inductive = kind == RSA_KIND and ap[A_IND] > 0.0

@@ -18,7 +18,12 @@ import numba
 import numpy as np
 
 _HEAD = 4  # header integers per array
-_ALIGN = 8  # each array starts on a 64-byte line: no false sharing between threads' rows
+_ALIGN = 8  # each array starts a multiple of 8 elements (64 bytes) from its buffer's start
+
+
+class IncompatibleStateError(ValueError):
+    """A pickled simulator or task from code before its state was packed (or another
+    layout): this code cannot restore it."""
 
 
 class Pack:

@@ -97,7 +97,7 @@ from .layout import (  # noqa: F401  (re-exported: the layout is part of this mo
     ZU,
 )
 from .limits import MAX_ROAD_BATCH_BYTES, check_speed, check_time_steps
-from .packing import Pack
+from .packing import IncompatibleStateError, Pack
 from .quarter_car import Installation, QuarterCar, car_kernel_parameters
 from .road import RoadProfile, blend_in, road_elevations
 
@@ -674,6 +674,11 @@ class QuarterCarSimulator:
         return state
 
     def __setstate__(self, state: dict) -> None:
+        if state.get("n_cars") and "_pack" not in state:
+            raise IncompatibleStateError(
+                "a QuarterCarSimulator pickled by an earlier regen-suspension (before its "
+                "kernel arrays were packed): restore it with that version, or start anew"
+            )
         self.__dict__.update(state)
         if "_pack" in state:
             self._take_views()
