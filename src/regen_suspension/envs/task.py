@@ -106,7 +106,7 @@ class QuarterCarTask:
         self._fused = n_envs == 1
 
     def _pack_step_state(self) -> None:
-        """The per-env state and constants of the fused step (:func:`._kernels._env_step`) in
+        """The per-env state and constants of the fused step (:func:`._kernels.step_one_env`) in
         one pack, the attributes its views; episode ends and clipping in ``_flags``."""
         cfg, n = self.config, self.n_envs
         rate = cfg.action.rate_limit_per_s
