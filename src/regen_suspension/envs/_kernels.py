@@ -28,7 +28,6 @@ from ..physics.interval import (
 from ..physics.layout import (
     E_HARVESTED,
     FAILURE_NONE,
-    N_TRACE,
     S_AW2,
     S_BUMP_HITS,
     S_DF2,
@@ -222,6 +221,21 @@ def _map_actions(floats, ints, flags, raw):
 
 
 @numba.njit(inline="always", **JIT)
+def _observe(sim_floats, sim_ints, road, floats, ints, obs):
+    """:func:`observe_into` on the packs: the observations of the present state (no noise)."""
+    setup, clock = view1(ints, ints, P_SETUP), view1(sim_floats, sim_ints, CLOCK)
+    observe_into(
+        setup[K_FULL_STATE] != 0, view2(sim_floats, sim_ints, SENSORS),
+        view2(sim_floats, sim_ints, Y), view1(sim_floats, sim_ints, SPEED),
+        view1(floats, ints, P_PREV), road, clock[C_SPACING],
+        view1(sim_floats, sim_ints, DISTANCE0), view1(sim_floats, sim_ints, CAR_TIME),
+        view1(floats, ints, P_PREVIEW), view1(floats, ints, P_PREFERENCE),
+        setup[K_USE_PREFERENCE] != 0, view1(floats, ints, P_ESTIMATE),
+        setup[K_USE_ESTIMATE] != 0, obs,
+    )  # fmt: skip
+
+
+@numba.njit(inline="always", **JIT)
 def _after_interval(sim_floats, sim_ints, road, floats, ints, flags, obs):
     """After the simulator's interval: the applied actions kept, the step counters, the
     body-velocity estimate, the reward terms, the episode ends (``flags``) and the
@@ -251,13 +265,8 @@ def _after_interval(sim_floats, sim_ints, road, floats, ints, flags, obs):
         terminated = ends or status[env] != FAILURE_NONE  # a frozen car cannot go on
         flags[F_TERMINATED, env] = terminated
         flags[F_TRUNCATED, env] = steps[env] >= setup[K_EPISODE_STEPS] and not terminated
-    clock = view1(sim_floats, sim_ints, CLOCK)
+    _observe(sim_floats, sim_ints, road, floats, ints, obs)
     car_time = view1(sim_floats, sim_ints, CAR_TIME)
-    observe_into(
-        setup[K_FULL_STATE] != 0, sensors, y, view1(sim_floats, sim_ints, SPEED), prev, road,
-        clock[C_SPACING], view1(sim_floats, sim_ints, DISTANCE0), car_time,
-        view1(floats, ints, P_PREVIEW), preference, use_preference, estimate, use_estimate, obs,
-    )  # fmt: skip
     report, terms = view1(floats, ints, P_REPORT), view2(floats, ints, P_TERMS)
     report[REPORT_REWARD] = view1(floats, ints, P_REWARD)[0]
     for term in range(N_TERMS):
@@ -282,8 +291,7 @@ def step_one_env(sim_floats, sim_ints, road, floats, ints, flags, raw, obs):
     raw, obs = borrowed(raw), borrowed(obs)
     if not _map_actions(floats, ints, flags, raw):
         return BAD_ACTION
-    code = interval_one_car(sim_floats, sim_ints, road, view1(floats, ints, P_LOAD),
-                            np.zeros((1, 1, N_TRACE)))  # fmt: skip
+    code = interval_one_car(sim_floats, sim_ints, road, view1(floats, ints, P_LOAD))
     if code != OFF_ROAD:
         _after_interval(sim_floats, sim_ints, road, floats, ints, flags, obs)
     return code
@@ -293,6 +301,12 @@ def step_one_env(sim_floats, sim_ints, road, floats, ints, flags, raw, obs):
 def map_actions(floats, ints, flags, raw):
     """:func:`step_one_env`'s first part for a batch (then the simulator's step)."""
     return _map_actions(floats, ints, flags, raw)
+
+
+@numba.njit(**JIT)
+def observe_packed(sim_floats, sim_ints, road, floats, ints, obs):
+    """The observations of the present state (after a reset; a step leaves them)."""
+    _observe(sim_floats, sim_ints, road, floats, ints, obs)
 
 
 @numba.njit(**JIT)

@@ -54,7 +54,7 @@ from ._kernels import (
     after_interval,
     apply_actions,
     map_actions,
-    observe_into,
+    observe_packed,
     step_one_env,
 )
 from .spec import REWARD_TERMS, QuarterCarEnvConfig
@@ -68,7 +68,7 @@ _PACKED_ATTRIBUTES = {
     "prev_action": "prev_action", "preference": "preference", "steps": "steps",
     "velocity_estimate_m_s": "estimate", "_snapshot": "snapshot", "_applied": "applied",
     "_load": "load", "_terms": "terms", "_reward": "reward", "_hits": "hits",
-    "_preview": "preview", "_report": "report",
+    "_report": "report",
 }  # fmt: skip
 
 
@@ -355,13 +355,8 @@ class QuarterCarTask:
         """The observations of the present state into ``_obs``, unless the last step left
         them there (every step does; a reset does not)."""
         if not self._obs_fresh:
-            view = self._view
-            observe_into(
-                self._full_state, view.sensors, view.state, view.speed_m_s, self.prev_action,
-                view.road_m, view.road_spacing_m, view.start_m, view.car_time_s, self._preview,
-                self.preference, self.config.reward.preference, self.velocity_estimate_m_s,
-                self._use_estimate, self._obs,
-            )  # fmt: skip
+            observe_packed(*self._sim_args, self._pack.float_buffer, self._pack.int_buffer,
+                           self._obs)  # fmt: skip
             self._obs_fresh = True
 
     def _sensor_noise(self, env: int) -> np.ndarray:

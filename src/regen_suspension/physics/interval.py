@@ -5,10 +5,10 @@ one car is one call (``docs/performance.md``). The simulator's own
 the batch kernels.
 
 Slots of the simulator's pack (:data:`FLOATS`, then :data:`INTS`), in the order the kernel
-takes them: the kernel's arrays, the command held, the static tyre loads, and the clock
+takes them: the kernel's arrays, the command held, the static tyre loads, the clock
 (``C_*``: road spacing, physics step, batch time, control interval, the first time a car
-would run off its road, the W_k filter's feed-through); the integer setup (``N_*``: the
-absorber kind, physics steps per interval).
+would run off its road, the W_k filter's feed-through), the trace of a step that records
+none; the integer setup (``N_*``: the absorber kind, physics steps per interval).
 """
 
 from __future__ import annotations
@@ -22,12 +22,12 @@ from .packing import view1, view2, view3
 FLOATS = (
     "y", "veh", "absorber_params", "distance0", "speed", "car_time", "rk_a", "rk_b", "rk_c",
     "wk_blocks", "wk_b", "wk_c", "wk_state", "stats", "battery_state", "battery_params",
-    "sensors", "work", "held_command", "static_load", "clock",
+    "sensors", "work", "held_command", "static_load", "clock", "no_trace",
 )  # fmt: skip
 INTS = ("status", "iwork", "setup")
 (Y, VEH, AP, DISTANCE0, SPEED, CAR_TIME, RK_A, RK_B, RK_C, WK_BLOCKS, WK_B, WK_C, WK_STATE,
- STATS, BATTERY, BATTERY_PARAMS, SENSORS, WORK, HELD, STATIC_LOAD, CLOCK, STATUS, IWORK,
- SETUP) = range(len(FLOATS) + len(INTS))  # fmt: skip
+ STATS, BATTERY, BATTERY_PARAMS, SENSORS, WORK, HELD, STATIC_LOAD, CLOCK, NO_TRACE, STATUS,
+ IWORK, SETUP) = range(len(FLOATS) + len(INTS))  # fmt: skip
 C_SPACING, C_STEP, C_TIME, C_INTERVAL, C_ROAD_LIMIT, C_WK_D = range(6)
 N_CLOCK = 6
 N_KIND, N_SUBSTEPS = range(2)
@@ -39,7 +39,7 @@ ROAD_LIMIT_TOLERANCE = 1e-12
 
 
 @numba.njit(inline="always", **JIT)
-def interval_one_car(f, i, road, command, trace):
+def interval_one_car(f, i, road, command):
     """``step_trusted`` of a simulator of one car on its pack (float buffer ``f``, int buffer
     ``i``), ``road`` its road array: the worst status code, or :data:`OFF_ROAD`. Inlined into
     its caller with the one-car kernel (one compilation of the kernel's code, not two)."""
@@ -56,7 +56,8 @@ def interval_one_car(f, i, road, command, trace):
         view3(f, i, WK_BLOCKS), view1(f, i, WK_B), view1(f, i, WK_C), clock[C_WK_D],
         view2(f, i, WK_STATE), view2(f, i, STATS), view2(f, i, BATTERY),
         view1(f, i, BATTERY_PARAMS), view1(i, i, STATUS), view2(f, i, SENSORS),
-        view3(f, i, WORK), view3(i, i, IWORK), command, setup[N_SUBSTEPS], trace, False,
+        view3(f, i, WORK), view3(i, i, IWORK), command, setup[N_SUBSTEPS],
+        view3(f, i, NO_TRACE), False,
     )  # fmt: skip
     view1(f, i, HELD)[0] = command[0]
     clock[C_TIME] = t_end

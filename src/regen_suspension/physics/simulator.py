@@ -236,7 +236,7 @@ _PACKED_ATTRIBUTES = {
     "speed": "speed", "car_time": "car_time", "wk_state": "wk_state", "stats": "stats",
     "battery_state": "battery_state", "_battery_params": "battery_params",
     "sensors": "sensors", "_held_command": "held_command", "_static_load": "static_load",
-    "_clock": "clock", "status": "status",
+    "_clock": "clock", "_no_trace": "no_trace", "status": "status",
 }  # fmt: skip
 
 
@@ -654,7 +654,7 @@ class QuarterCarSimulator:
             wk_state=self.wk_state, stats=self.stats, battery_state=self.battery_state,
             battery_params=self._battery_params, sensors=self.sensors, work=work,
             held_command=self._zero_command, static_load=self._static_load, clock=clock,
-            status=self.status, iwork=iwork, setup=setup,
+            no_trace=self._no_trace, status=self.status, iwork=iwork, setup=setup,
         )  # fmt: skip
         self._pack = Pack([(k, arrays[k]) for k in FLOATS], [(k, arrays[k]) for k in INTS])
         self._advance = advance_parallel if self.n_cars >= PARALLEL_MIN_CARS else advance_serial
