@@ -94,7 +94,7 @@ def test_the_outputs_record_the_spec_version_and_commit(tmp_path):
     runs = B.run_benchmark(spec, tmp_path / "s")
     R.write_results(runs, spec, tmp_path / "s")
     folder = tmp_path / "s"
-    assert {p.name for p in folder.iterdir()} >= set(R.OUTPUTS)
+    assert {p.name for p in folder.iterdir()} >= set(R.OUTPUTS) - {"perturbation.csv"}
     import json
 
     meta = json.loads((folder / "provenance.json").read_text())
@@ -140,7 +140,8 @@ def _runs(aw, harvest, tyre, travel, labels, fixed):
         for s in range(len(aw[k])):
             rows.append({"label": label, "controller": "fixed-load" if fixed[k] else "skyhook",
                          "fixed_damping_n_s_per_m": fixed[k] or math.nan, "road_class": "C",
-                         "speed_m_s": 20.0, "seed": s, "failure_code": 0,
+                         "speed_m_s": 20.0, "seed": s, "road_perturbation_ulp": 0,
+                         "failure_code": 0,
                          "weighted_rms_accel": aw[k][s], "mean_harvested_power_w": harvest[k][s],
                          "rms_dynamic_tire_load_ratio": tyre[k][s],
                          "max_suspension_travel": travel[k][s], "bump_stop_hits": 0.0})  # fmt: skip
@@ -220,7 +221,7 @@ def test_worker_processes_give_the_sequential_table_and_the_cli_writes_the_set(t
                                        "--no-progress"])  # fmt: skip
     assert result.exit_code == 0, result.output
     assert "class C 20 m/s: best fixed load" in result.output
-    assert {p.name for p in (tmp_path / "two").iterdir()} >= set(R.OUTPUTS)
+    assert {p.name for p in (tmp_path / "two").iterdir()} >= set(R.OUTPUTS) - {"perturbation.csv"}
 
 
 def test_a_saved_units_key_covers_every_module_its_rows_depend_on():

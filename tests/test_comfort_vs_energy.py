@@ -27,7 +27,8 @@ def summary() -> pd.DataFrame:
 def test_the_outputs_are_those_of_the_spec():
     spec = B.load_spec(STUDY / "experiment.yaml")
     for name in R.OUTPUTS:
-        assert (STUDY / name).is_file(), name
+        assert (STUDY / name).is_file() or (name == "perturbation.csv"
+                                            and spec.perturbation is None), name
     meta = json.loads((STUDY / "provenance.json").read_text())
     recorded = {k: v for k, v in meta["config"].items() if k in B.BenchmarkSpec.model_fields}
     assert B.BenchmarkSpec.model_validate(recorded) == spec
@@ -35,7 +36,7 @@ def test_the_outputs_are_those_of_the_spec():
     assert spec.road_classes == tuple("ABCDE") and spec.speeds_m_s == (10.0, 20.0, 30.0)
     assert len(spec.seeds) >= 10 and spec.duration_s >= 60.0
     runs = pd.read_parquet(STUDY / "runs.parquet")
-    assert len(runs) == len(B.units(spec)) * 15 * len(spec.seeds)
+    assert len(runs) == len([u for u in B.units(spec) if not u.perturbed]) * 15 * len(spec.seeds)
     assert (runs["failure_code"] == 0).all()
 
 

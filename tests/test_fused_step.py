@@ -111,7 +111,7 @@ def test_running_off_the_road_raises_on_either_path_at_the_same_step():
         task.reset([0], [5], [None])
         steps = 0
         with pytest.raises(ValueError, match="runs off its road"):
-            for _ in range(task.config.episode_steps + 50):  # the road: the episode's + 2 steps
+            for _ in range(3 * task.config.episode_steps):  # the road: a period over the episode
                 task.step(np.zeros(1))
                 steps += 1
         counts.append(steps)

@@ -90,13 +90,13 @@ def test_short_runs_on_rough_roads_close_the_ledger(road_class, speed, seconds):
 
 def test_a_lift_off_the_step_start_does_not_foresee_is_sub_stepped():
     """Found with the above: the wheel lifting off within a step whose start extrapolated
-    contact to its end (class H, 10 m/s, at 0.0605 s) was integrated across the tyre's kink
+    contact to its end (class H, 10 m/s, at 0.0619 s) was integrated across the tyre's kink
     in one step. Now a step that ends on another branch of a force law (tyre, stops, the
     hydraulic damper's reversal) is redone in fine sub-steps. The wheel's velocity 70 ms in,
-    against a 10 us run: 8.4e-7 m/s (6.1e-5 without the redo)."""
+    against a 10 us run: 1.1e-7 m/s (5.4e-5 without the redo)."""
     rsa = vehicle_scale_rsa()
-    road = IsoRoad(road_class="H").profile(30.0, np.random.default_rng([9, 17]))
-    loads = np.where(np.random.default_rng(9).random((7, 64))[:, 17] < 0.5, 0.0, np.inf)
+    road = IsoRoad(road_class="H").profile(30.0, np.random.default_rng([8, 21]))
+    loads = np.where(np.random.default_rng(8).random((7, 64))[:, 21] < 0.5, 0.0, np.inf)
     wheel_speed = []
     for step in (1e-3, 1e-5):
         sim = QuarterCarSimulator(
@@ -107,4 +107,4 @@ def test_a_lift_off_the_step_start_does_not_foresee_is_sub_stepped():
         for load in loads:
             sim.step(load)
         wheel_speed.append(sim.car_state(0)["wheel_velocity_m_s"])
-    assert abs(wheel_speed[0] - wheel_speed[1]) <= 3e-6, wheel_speed
+    assert abs(wheel_speed[0] - wheel_speed[1]) <= 2e-6, wheel_speed

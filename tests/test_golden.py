@@ -14,15 +14,16 @@ from __future__ import annotations
 import hashlib
 
 import numpy as np
+import pytest
 
 from regen_suspension.envs.env import QuarterCarRSAEnv
 from regen_suspension.experiments.simulate import SimulateSpec, simulate
 
 GOLDEN = {
-    "env_v0": "68f3e35f99897a201377ef202040c0244ffe4d9ef9c89e6da068faa791f69ec3",
-    "simulate_rsa": "b8fbea840587dcafff5d2d2a92f69fa294874aa74b7f1c134938be74b7b30017",
-    "simulate_hydraulic": "95953a3a23be0dd7e183debab149e49f507db62ae52a3ecc2a6019f74aff243b",
-    "simulate_linear": "8c2e3158818cc0349ff6b263a4fdcce0c54eabb3510b43bad40d5e92775a291e",
+    "env_v0": "d45ff2c3e11e584458e6fd8fa9c585b66f1b84014a6c6cd25a4ab66940d99ca0",
+    "simulate_hydraulic": "c4223b7802a49b400d914e326bec5b51ab9dc14e316349f774418692ddbd7780",
+    "simulate_linear": "d9d09ddc0359a1ca048cb8b5e1f7799875db51ae70ae3a1291abb37054688c13",
+    "simulate_rsa": "0105666f754559c11dbcfcbae247a2d9f3493028cf51589b27a479c7fc782303",
 }
 
 
@@ -68,6 +69,7 @@ def current_digests() -> dict[str, str]:
     }
 
 
+@pytest.mark.bits
 def test_runs_are_bit_identical_to_their_golden_records():
     assert current_digests() == GOLDEN
 

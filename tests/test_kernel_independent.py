@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from regen_suspension.experiments.validation import exact_linear_response
 from regen_suspension.metrics.energy import energy_metrics_from_sums
 from regen_suspension.metrics.iso2631 import wk_analog
 from regen_suspension.metrics.ride import ride_metrics_from_sums
@@ -360,17 +359,31 @@ def test_inductive_armature_is_stable_up_to_open_circuit():
 def test_a_stiff_damper_is_sub_stepped_to_the_exact_response():
     """9e4 N s/m puts the damping rate c/μ (2900 1/s) past RK4's stability limit at 1 ms,
     where the run once went silently wrong (a_w of 12 298 m/s² on class C). Sub-stepped, the
-    car matches its exact linear response on class A (no lift-off: within 0.2 %); past the
+    car's body acceleration on class A (no lift-off, no stops: a linear car) is the exact
+    response of the linear model to the road it drove (scipy's lsim, a matrix exponential
+    with the road linear between the trace's samples): the residual within 1e-3 of the
+    response's RMS (measured 2.3e-4 and 2.8e-4), the RMS itself within 2e-4 (6e-5); past the
     sub-step cap the command is refused, naming the damping and the largest allowed."""
-    car, road, damping = QuarterCar(), IsoRoad(road_class="A"), 9e4
-    sim = QuarterCarSimulator(LinearDamper(coefficient_n_s_per_m=damping), vehicle=car)
-    profiles = [road.profile(20.0 * 61, np.random.default_rng(s)) for s in range(2)]
-    sim.reset(profiles, 20.0)
-    sums, _ = sim.run(60.0, damping)
-    assert np.all(sums.substeps_added >= 2.4e5)  # about five sub-steps per physics step
-    simulated = ride_metrics_from_sums(sums)
-    for name, value in exact_linear_response(car, road, 20.0, damping).items():
-        assert np.mean(simulated[name]) == pytest.approx(value, rel=0.006), name
+    from scipy import signal
+
+    car, road, c = QuarterCar(), IsoRoad(road_class="A"), 9e4
+    sim = QuarterCarSimulator(LinearDamper(coefficient_n_s_per_m=c), vehicle=car)
+    sim.reset([road.profile(20.0 * 21, np.random.default_rng(s)) for s in range(2)], 20.0)
+    sums, trace = sim.run(20.0, c, record=True)
+    assert np.all(sums.substeps_added >= 8e4)  # about five sub-steps per physics step
+    m_s, m_u = car.sprung_mass_kg, car.unsprung_mass_kg
+    k, k_t = car.spring_stiffness_n_per_m, car.tire_stiffness_n_per_m
+    a = np.array([[0, 1, 0, 0], [-k / m_s, -c / m_s, k / m_s, c / m_s], [0, 0, 0, 1],
+                  [k / m_u, c / m_u, -(k + k_t) / m_u, -c / m_u]])  # fmt: skip
+    model = (a, np.array([[0], [0], [0], [k_t / m_u]]), a[1:2], np.zeros((1, 1)))
+    for car_index in range(2):
+        z_r, t = trace["road_m"][car_index], trace["time_s"][car_index]
+        start = [z_r[0], 0.0, z_r[0], 0.0]  # the car starts level on its road, at rest
+        _, exact, _ = signal.lsim(model, z_r, t - t[0], X0=start, interp=True)
+        simulated = trace["body_accel_m_s2"][car_index]
+        scale = np.sqrt(np.mean(exact**2))
+        assert np.sqrt(np.mean((simulated - exact) ** 2)) < 1e-3 * scale
+        assert np.sqrt(np.mean(simulated**2)) == pytest.approx(scale, rel=2e-4)
     assert np.all(energy_metrics_from_sums(sums)["energy_balance_error"] < 1e-8)
     with pytest.raises(ValueError, match=r"damping .* the largest this car allows is"):
         sim.step(1e7)

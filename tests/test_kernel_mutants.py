@@ -293,8 +293,9 @@ def test_harvested_energy_is_the_load_energy_with_inductance():
         magnetic[k] = 0.5 * 1e-3 * sim.y[0, L.CURRENT] ** 2
     load_energy = reference.y[-1]
     worst = np.max(np.abs(harvested - load_energy)) / load_energy[-1]
-    assert worst <= 2e-5  # achieved 7.3e-6
-    assert np.max(magnetic) > 0.02 * load_energy[-1]  # the magnetic energy would show: 2.9 %
+    assert worst <= 2e-5
+    # the magnetic energy would show, counted as harvest: 1.7 % of it, ~900x the tolerance
+    assert np.max(magnetic) > 0.01 * load_energy[-1]
 
 
 def test_a_failing_car_is_frozen_in_the_state_before_its_failing_step():

@@ -16,6 +16,8 @@ from regen_suspension.physics.layout import S_FINE_STEPS
 
 RECORDED = json.loads(REFERENCE.read_text())
 
+pytestmark = pytest.mark.bits
+
 
 def test_the_set_covers_what_it_claims():
     assert set(RECORDED) == {name for name, _ in all_cases()}

@@ -19,20 +19,22 @@ from regen_suspension.metrics.iso2631 import wk_discrete
 from regen_suspension.physics import limits
 from regen_suspension.physics.road import BumpRoad, IsoRoad, SineRoad, StepRoad
 
-# sha256 of elevation_m.tobytes(), recorded with the generator as it was before it was made to
-# work in place (commit c1fdb1d): (class, length m, seed, spacing m or None) -> hash
+# sha256 of elevation_m.tobytes(), recorded with the portable generator (issue 21: the same
+# on every host, natively and under tests/cpu_levels.py's emulations):
+# (class, length m, seed, spacing m or None) -> hash
 REALIZATIONS = {
-    ("A", 1.0, 0, None): "d5252926257d21fbca8bf73d1179ce1c0106f0e68caedb0f137f6da4bd662e5a",
-    ("C", 37.3, 1, None): "5c209ab66f77c0971ed14b0c64b2bfe24ccb8f22ccb0734e655362eade394c87",
-    ("H", 1000.0, 12345, None): "3e6126b2e9d06306288ec32884ea7e5237531362f1733de9b81426c04771e2b6",
-    ("E", 6000.5, 7, None): "393ab524bfcfda1bdf94a9b3843bd69775442c1b5e862a0731e6737d876f0fca",
-    ("C", 250.0, 3, 0.01): "8b6e990e1c9ae7b53dcc71e7e6c2a955d35e5c58a6f58e946528aba4f2eedd23",
-    ("B", 99.99, 2**40, 0.0175): "1799f534b6dd8cf07a8d3ee7efc15c74213b56e80e6bd99eb7f1425c27289013",
-    ("G", 12.0, 0, 0.001): "65f66a1f8def85bae635d6cdc50b70219b633ea64c133386328a9d0c08f744bf",
-    ("D", 601.4, 42, None): "518e062a79e5d7addaed95330f96295f9a885e9d7cee9df04b3866da9f20836f",
+    ("A", 1.0, 0, None): "6942c2dad51665f56d58e7b0b2f2af1108fc48c6e4c3e1f0db83bf7450429d7e",
+    ("C", 37.3, 1, None): "975a765d7b4e2441475adb68f6e5cab86b83b559063878e6ee0933269c077fbb",
+    ("H", 1000.0, 12345, None): "8fa6530ece1a3abaf6fab5970ae34b34f593af31e369e2a0593f79085b6b89cf",
+    ("E", 6000.5, 7, None): "8206cf0dd49b2318dafc75f7fcadd9624e00554046a80a21bbb016f9b08be698",
+    ("C", 250.0, 3, 0.01): "76145a2a265496b92aa746eb12d19d3b910378679b407735806f1ff2a38405ac",
+    ("B", 99.99, 2**40, 0.0175): "74ade3bbf79c400b02cb1346d21cb8f5fa8554a2b5d8edde9713acc4661aad13",
+    ("G", 12.0, 0, 0.001): "a56ab2b285ff8c8f18d8b69eecc44a86f8998c360ed3fd835f0c57fb3c5427d1",
+    ("D", 601.4, 42, None): "47c7e7372252e5e8c881382508075357c422580ac153697f2042865fd10762dc",
 }
 
 
+@pytest.mark.bits
 @pytest.mark.parametrize(("case", "digest"), REALIZATIONS.items())
 def test_road_realizations_are_unchanged(case, digest):
     road_class, length, seed, spacing = case
@@ -43,9 +45,10 @@ def test_road_realizations_are_unchanged(case, digest):
 
 
 def plain_realization(road: IsoRoad, length_m: float, rng, spacing_m=None) -> np.ndarray:
-    """The generator as first written (one temporary per operation), the reference."""
+    """The generator's formula written plainly with numpy's functions and FFT (one temporary
+    per operation): the reference its portable arithmetic must match to rounding."""
     ds = road.default_spacing_m if spacing_m is None else spacing_m
-    points = 2 * math.ceil(length_m / ds / 2) + 2
+    points = road.sample_count(length_m, ds) - 1  # a whole period, closed
     n = np.fft.rfftfreq(points, d=ds)
     amplitude = np.sqrt(2.0 * road.psd(n) * (1.0 / (points * ds)))
     phase = rng.uniform(0.0, 2.0 * np.pi, n.size)
@@ -57,7 +60,7 @@ def plain_realization(road: IsoRoad, length_m: float, rng, spacing_m=None) -> np
 
 
 @pytest.mark.parametrize("waviness", [0.5, 1.0, 1.5, 2.0, 3.0])
-def test_in_place_generator_equals_the_plain_formula_bit_for_bit(waviness):
+def test_the_generator_is_the_plain_formula_to_rounding(waviness):
     draw = np.random.default_rng(int(waviness * 10))
     for _ in range(4):
         lo = float(draw.uniform(0.005, 0.2))
@@ -68,13 +71,14 @@ def test_in_place_generator_equals_the_plain_formula_bit_for_bit(waviness):
         length, seed = float(draw.uniform(0.5, 3000.0)), int(draw.integers(2**32))
         got = road.profile(length, np.random.default_rng(seed)).elevation_m
         want = plain_realization(road, length, np.random.default_rng(seed))
-        assert got.tobytes() == want.tobytes()
+        assert got.shape == want.shape
+        assert np.max(np.abs(got - want)) <= 1e-12 * np.max(np.abs(want))
 
 
 def test_a_road_beyond_the_memory_limit_is_refused_before_allocation():
     rng = np.random.default_rng(0)
-    with pytest.raises(ValueError, match=r"needs 28,300,003 samples .*GiB.*limit is 12,632,256"):
-        IsoRoad().profile(1e6, rng)  # 1000 km
+    with pytest.raises(ValueError, match=r"needs 536,870,913 samples .*GiB.*limit is 165,191,049"):
+        IsoRoad().profile(1e7, rng)  # 10 000 km
     for road in (SineRoad(), BumpRoad(), StepRoad()):
         with pytest.raises(ValueError, match="samples"):
             road.profile(1e9)
@@ -94,8 +98,6 @@ PEAK_SCRIPT = """
 import gc, sys
 import numpy as np
 from regen_suspension.physics.road import IsoRoad
-sys.path.insert(0, {tests!r})
-from test_limits import plain_realization
 
 def status(key):  # this process's memory (bytes): VmRSS now, VmHWM its peak since the reset
     with open("/proc/self/status") as lines:
@@ -103,25 +105,21 @@ def status(key):  # this process's memory (bytes): VmRSS now, VmHWM its peak sin
 
 road, length = IsoRoad(), {length}
 road.profile(10.0, np.random.default_rng(0))
-plain_realization(road, 10.0, np.random.default_rng(0))
 gc.collect()
 with open("/proc/self/clear_refs", "w") as clear:
     clear.write("5")  # reset the peak (ru_maxrss would start at the parent's size at fork)
 before = status("VmRSS")
-if sys.argv[1] == "plain":
-    z = plain_realization(road, length, np.random.default_rng(1))
-else:
-    z = road.profile(length, np.random.default_rng(1)).elevation_m
+z = road.profile(length, np.random.default_rng(1)).elevation_m
 print((status("VmHWM") - before) / z.size)
 """
 
 
-def peak_bytes_per_sample(kind: str, length_m: float) -> float:
+def peak_bytes_per_sample(length_m: float) -> float:
     from pathlib import Path
 
     script = PEAK_SCRIPT.format(tests=str(Path(__file__).parent), length=length_m)
     done = subprocess.run(
-        [sys.executable, "-c", textwrap.dedent(script), kind],
+        [sys.executable, "-c", textwrap.dedent(script)],
         capture_output=True, text=True, check=True, timeout=120,
     )  # fmt: skip
     return float(done.stdout.strip())
@@ -129,15 +127,13 @@ def peak_bytes_per_sample(kind: str, length_m: float) -> float:
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc/self/status")
 def test_generator_peak_memory_per_sample():
-    # 35 km: an FFT length (990 502 = 2 x 79 x 6269) that makes numpy's FFT use Bluestein's
-    # algorithm, the worst case; measured 161 B/sample in place, 173 B/sample plain
+    # 35 km: a period of 2^20 samples (the transform's table of roots is not cached at that
+    # length): the result, which is the transform's buffer (8 B), and the table (4 B)
     length = 35_000.0
-    assert IsoRoad().sample_count(length) == 990_503
-    in_place = peak_bytes_per_sample("in_place", length)
-    plain = peak_bytes_per_sample("plain", length)
-    assert in_place <= limits.ROAD_GENERATION_BYTES_PER_SAMPLE  # the estimate bounds it
-    assert in_place >= 0.8 * limits.ROAD_GENERATION_BYTES_PER_SAMPLE  # and is not loose
-    assert in_place <= plain - 8.0  # no temporary of a full sample's size is back
+    assert IsoRoad().sample_count(length) == 2**20 + 1
+    peak = peak_bytes_per_sample(length)
+    assert peak <= limits.ROAD_GENERATION_BYTES_PER_SAMPLE  # the estimate bounds it
+    assert peak >= 0.85 * limits.ROAD_GENERATION_BYTES_PER_SAMPLE  # and is not loose
 
 
 # -- the bounds of the specs --------------------------------------------------------------------

@@ -31,13 +31,15 @@ def test_the_outputs_are_those_of_the_spec_and_the_shipped_policies(folder):
     spec = B.load_spec(folder / "experiment.yaml")
     traced = spec.trace is not None
     for name in (*R.OUTPUTS, "report.md", "report.json"):
-        assert (folder / name).is_file() or (name == "traces.png" and not traced), name
+        optional = (name == "traces.png" and not traced) or (
+            name == "perturbation.csv" and spec.perturbation is None)
+        assert (folder / name).is_file() or optional, name
     meta = json.loads((folder / "provenance.json").read_text())
     recorded = {k: v for k, v in meta["config"].items() if k in B.BenchmarkSpec.model_fields}
     assert B.BenchmarkSpec.model_validate(recorded) == spec
     runs = pd.read_parquet(folder / "runs.parquet")
     cells = len(spec.road_classes) * len(spec.speeds_m_s)
-    assert len(runs) == len(B.units(spec)) * cells * len(spec.seeds)
+    assert len(runs) == len([u for u in B.units(spec) if not u.perturbed]) * cells * len(spec.seeds)
     assert (runs["failure_code"] == 0).all()
     laws = {u["label"]: u["law"] for u in meta["config"]["units"]}
     for entry in spec.controllers:  # the results are those of the policies shipped now

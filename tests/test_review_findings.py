@@ -98,14 +98,16 @@ def test_an_inductive_armature_switched_bang_bang_closes_the_ledger():
 def test_a_rating_change_within_a_step_closes_the_ledger():
     """The generator's ratings are kinks of the absorber's force (unconstrained, 150 A, 2 kW)
     that integrator._branches does not sign, so a step that crosses one is not redone. Here
-    (class H at 20 m/s, the default configuration, bang-bang as _short_run_ledgers, car 28 of
-    its 64, the wheel airborne) one 1 ms step at 104 ms, passing from the power rating to the
-    current rating, adds 2.7e-3 J to the ledger's residual. With the preset tyre (c_t = 0) the
-    run's error is 9.4e-5, just inside the bound; with c_t = 500 N s/m (less throughput, the
-    same residual) 1.3e-4; at 0.1 ms 2.5e-7. Of 135 such 64-car runs (c_t 0/150/500, classes
-    F-H, 10-50 m/s, 0.05-1 s) this was the only one over 1e-4."""
+    (class H at 25 m/s on a 32 m road, the default configuration, c_t = 500 N s/m, bang-bang
+    as _short_run_ledgers, car 27 of its 64, the wheel airborne) one 1 ms step ending at
+    104 ms, passing from the power rating (91 A) to the current rating (150 A), adds 2.8e-3 J
+    to the ledger's residual (the rest of the run -3.4e-4 J; throughput 14.8 J): the error is
+    1.6e-4; at 0.1 ms 3.4e-7; with the ratings out of reach (1e5 A, 1 GW) 1.5e-5. With the
+    preset tyre (c_t = 0) the run's error is 2.3e-5. Of 324 such 64-car runs (c_t 0/150/500,
+    classes F-H, 10-50 m/s, roads of 16-128 m, 0.2 s) five were over 1e-4, each at such a
+    step (wheel airborne, power to current rating); this one the worst."""
     car = QuarterCar(tire_damping_n_s_per_m=500.0)
-    error = _bang_bang_ledger(vehicle_scale_rsa().absorber, car, "H", 20.0, 28, 64.0)
+    error = _bang_bang_ledger(vehicle_scale_rsa().absorber, car, "H", 25.0, 27, 32.0)
     assert error <= LEDGER_TOLERANCE, error
 
 

@@ -232,19 +232,6 @@ def test_simulator_drives_the_blended_road_and_its_lead_in_is_checked():
         QuarterCarEnvConfig(episode_duration_s=1.0, simulation={"lead_in_s": 0.6})
 
 
-def test_both_fft_paths_draw_the_same_road(monkeypatch):
-    """Episode-length roads go through scipy's FFT, long ones through numpy's in place: the
-    same seed gives the same bits either way (lengths with large prime factors included)."""
-    import regen_suspension.physics.road as road_module
-
-    for length in (600.0, 851.1, 1234.5, 2000.0):
-        fast = IsoRoad(road_class="D").profile(length, np.random.default_rng(3))
-        monkeypatch.setattr(road_module, "FAST_FFT_MAX_POINTS", 0)
-        in_place = IsoRoad(road_class="D").profile(length, np.random.default_rng(3))
-        monkeypatch.undo()
-        assert np.array_equal(fast.elevation_m.view(np.int64), in_place.elevation_m.view(np.int64))
-
-
 def test_a_strided_profile_samples_as_its_copy():
     """A profile that is a strided view (every other sample) samples as its contiguous copy
     (the compiled sampler indexes rows of a 2-D array; a strided row is copied first)."""

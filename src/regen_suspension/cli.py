@@ -522,10 +522,17 @@ def benchmark(spec_file: Path, out_dir: Path | None, workers: int | None, no_pro
         units_folder(out_dir)
     except (ConfigFileError, OutputLocationError) as error:
         raise click.UsageError(str(error)) from None
+    from .experiments.warmup import compiling, warm_up
+
+    def status(text: str, done: bool) -> None:  # one line, rewritten until it is done
+        click.echo(f"\r{text}", nl=done, err=True)
+
+    with compiling(status, disable=no_progress):
+        warm_up(spec)  # the kernels compile here on a first run, not inside the bar's ETA
     bar = tqdm(total=len(units(spec)), desc=spec.name, unit="controller", disable=no_progress)
 
     def advance(unit, computed: bool) -> None:
-        bar.set_postfix_str(f"{unit.label}{'' if computed else ' (saved)'}")
+        bar.set_postfix_str(f"{unit.name}{'' if computed else ' (saved)'}")
         bar.update()
 
     with bar:

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import platform
 import secrets
 import shutil
 import subprocess
@@ -41,12 +42,63 @@ def git_commit(where: Path | None = None) -> str:
     return commit + ("-dirty" if dirty else "")
 
 
+def _cpu_model() -> str:
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith(("model name", "Hardware", "cpu model")):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def host() -> dict[str, Any]:
+    """The machine a result was computed on: the CPU, the vector level numpy dispatches to
+    and the one numba compiles for, the C library and the numerical libraries' versions.
+    Results do not depend on these (``docs/reproducibility.md``); they are recorded so that
+    a difference can be traced."""
+    import numba
+    import numpy as np
+    import scipy
+    from llvmlite import binding
+    from numpy._core._multiarray_umath import __cpu_baseline__, __cpu_dispatch__, __cpu_features__
+
+    numba_cpu = numba.config.CPU_NAME or binding.get_host_cpu_name()
+    features = numba.config.CPU_FEATURES
+    return {
+        "cpu": _cpu_model(),
+        "machine": platform.machine(),
+        "cores": os.cpu_count(),
+        "system": f"{platform.system()} {platform.release()}",
+        "libc": " ".join(platform.libc_ver()) or "unknown",
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "numpy_simd": {
+            "baseline": list(__cpu_baseline__),
+            "dispatched": [f for f in __cpu_dispatch__ if __cpu_features__.get(f)],
+        },
+        "scipy": scipy.__version__,
+        "numba": numba.__version__,
+        "numba_target": numba_cpu + ("" if features is None else f" [{features}]"),
+        "numba_svml": not numba.config.DISABLE_INTEL_SVML,
+        "emulated_level": {k: os.environ[k] for k in _LEVEL_SWITCHES if k in os.environ},
+    }
+
+
+#: the environment switches that lower a library's CPU level (``tests/cpu_levels.py``)
+_LEVEL_SWITCHES = ("NPY_DISABLE_CPU_FEATURES", "NUMBA_CPU_NAME", "NUMBA_CPU_FEATURES",
+                   "GLIBC_TUNABLES", "OPENBLAS_CORETYPE", "ATEN_CPU_CAPABILITY",
+                   "DNNL_MAX_CPU_ISA")  # fmt: skip
+
+
 def provenance(config: Any) -> dict[str, Any]:
-    """Version, commit and the JSON-able config of a run."""
+    """Version, commit, host and the JSON-able config of a run."""
     return {
         "package": "regen-suspension",
         "version": __version__,
         "git_commit": git_commit(),
+        "host": host(),
         "config": config,
     }
 

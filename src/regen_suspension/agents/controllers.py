@@ -22,7 +22,9 @@ from typing import ClassVar, Literal
 import numpy as np
 from pydantic import Field, model_validator
 
+from .. import portable_math as pm
 from ..config import FrozenModel
+from ..portable_linalg import care_gain
 
 
 @dataclass(frozen=True)
@@ -177,7 +179,8 @@ class MixedSkyhookAdd(_Banded):
         v_s, a_s, v_rel = _body_velocity(self, m), m.body_accel_m_s2, m.deflection_rate_m_s
         skyhook = v_s * v_rel > 0.0
         add = a_s * v_rel > 0.0
-        on = np.where(a_s * a_s <= (self.crossover_rad_s * v_s) ** 2, skyhook, add)
+        crossover = self.crossover_rad_s * v_s
+        on = np.where(a_s * a_s <= crossover * crossover, skyhook, add)
         return np.where(on, self.max_damping_n_s_per_m, self.min_damping_n_s_per_m)
 
 
@@ -203,25 +206,28 @@ class ClippedLqr(_Banded):
         return self
 
     def gain(self) -> np.ndarray:
-        """The state feedback K (F = -K x) of the design model."""
-        from scipy.linalg import solve_continuous_are
-
+        """The state feedback K (F = -K x) of the design model, solved in plain floats
+        (:mod:`regen_suspension.portable_linalg`: LAPACK's bits depend on the CPU), from the
+        stabilizing gain of a passive damper of 1 kN s/m."""
         from ..physics.presets import VEHICLES
 
         car = VEHICLES[self.vehicle]
         m_s, m_u = car.sprung_mass_kg, car.unsprung_mass_kg
         k, k_t = car.spring_stiffness_n_per_m, car.tire_stiffness_n_per_m
         # x = (s, v_s, z_u - z_r, v_u); F on the body (+), on the wheel (-)
-        a = np.array([[0, 1, 0, -1], [-k / m_s, 0, 0, 0], [0, 0, 0, 1],
-                      [k / m_u, 0, -k_t / m_u, 0]], dtype=float)  # fmt: skip
-        b = np.array([[0.0], [1 / m_s], [0.0], [-1 / m_u]])
-        # a_s = c_x x + d F: cost a_s² + x' Q0 x + r F²
-        c_x, d = np.array([[-k / m_s, 0, 0, 0]]), 1 / m_s
-        q = c_x.T @ c_x + np.diag([self.travel_weight_1_per_s4, 0, self.tyre_weight_1_per_s4, 0])
-        r = np.array([[d * d + self.force_weight_1_per_kg2]])
-        cross = c_x.T * d
-        p = solve_continuous_are(a, b, q, r, s=cross)
-        return np.linalg.solve(r, b.T @ p + cross.T)[0]
+        a = [[0.0, 1.0, 0.0, -1.0], [-k / m_s, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0],
+             [k / m_u, 0.0, -k_t / m_u, 0.0]]  # fmt: skip
+        b = [[0.0], [1 / m_s], [0.0], [-1 / m_u]]
+        # a_s = c_x x + d F: cost a_s² + x' Q0 x + r F², its cross term a_s² = ... + 2 x' c_x' d F
+        c_x, d = [-k / m_s, 0.0, 0.0, 0.0], 1 / m_s
+        q = [[c_x[i] * c_x[j] for j in range(4)] for i in range(4)]
+        q[0][0] += self.travel_weight_1_per_s4
+        q[2][2] += self.tyre_weight_1_per_s4
+        r = [[d * d + self.force_weight_1_per_kg2]]
+        cross = [[c * d] for c in c_x]
+        passive = [[0.0, 1000.0, 0.0, -1000.0]]  # F = -c (v_s - v_u)
+        gain, _ = care_gain(a, b, q, r, cross, passive)
+        return np.array(gain[0])
 
     def start(self, n_cars: int) -> ControllerState:
         state = ControllerState(n_cars)
@@ -231,8 +237,8 @@ class ClippedLqr(_Banded):
     def command(self, m: Measurements, state: ControllerState) -> np.ndarray:
         v_s, v_u = _body_velocity(self, m), _wheel_velocity(self, m)
         tyre = _full_state(self, m.tyre_deflection_m, "tyre's deflection")
-        x = np.stack([m.deflection_m, v_s, tyre, v_u])
-        force = -(state.gain @ x)
+        g = state.gain  # the sum in a fixed order (a BLAS product's depends on the CPU)
+        force = -(g[0] * m.deflection_m + g[1] * v_s + g[2] * tyre + g[3] * v_u)
         return self._realize(force, m.deflection_rate_m_s)
 
 
@@ -248,7 +254,7 @@ class BodyVelocityEstimator(FrozenModel):
         """Advance the estimate over dt (s) by the exact update of the linear filter for an
         acceleration held over the interval."""
         w = 2 * np.pi * self.cutoff_hz
-        decay = np.exp(-w * dt)
+        decay = pm.exp(-w * dt)
         state.body_velocity_m_s = decay * state.body_velocity_m_s + (1 - decay) / w * body_accel
         return state.body_velocity_m_s
 

@@ -26,9 +26,11 @@ from functools import cached_property
 from pathlib import Path
 from typing import Any, ClassVar
 
+import numba
 import numpy as np
 from pydantic import Field, PrivateAttr
 
+from .. import portable_math as pm
 from ..config import shipped_folder
 from ..envs.spec import QuarterCarEnvConfig
 from ..provenance import dumps, write_atomic
@@ -232,13 +234,89 @@ class TrainedPolicy:
         layout is refused."""
         return EnvAgent(self, env)
 
+    @cached_property
+    def network(self) -> PortableMlp:
+        """The actor's weights for :func:`mlp_forward` (read once from the SB3 model)."""
+        import torch
+
+        sb3 = self.model.policy
+        layers = [m for m in sb3.mlp_extractor.policy_net if isinstance(m, torch.nn.Linear)]
+        activations = {type(m).__name__ for m in sb3.mlp_extractor.policy_net
+                       if not isinstance(m, torch.nn.Linear)}  # fmt: skip
+        if len(activations) > 1 or not activations <= set(ACTIVATION_CODES):
+            raise PolicyError(f"policy {self.folder.name}: activations {sorted(activations)}; "
+                              f"the portable forward runs {sorted(ACTIVATION_CODES)}")  # fmt: skip
+        layers.append(sb3.action_net)
+        arrays = [(m.weight.detach().numpy(), m.bias.detach().numpy()) for m in layers]
+        return PortableMlp.of(arrays, next(iter(activations), "Tanh"))
+
     def act(self, stacked_obs: np.ndarray) -> np.ndarray:
-        """Deterministic actions for raw stacked observations (float32, [n, k * channels])."""
+        """Deterministic actions for raw stacked observations (float32, [n, k * channels]):
+        normalized as ``VecNormalize`` does (float32), then the actor in float64 in a fixed
+        order (:func:`mlp_forward`), the same bits on every host (torch's float32 kernels
+        depend on the CPU; the two agree to about 1e-6), rounded to float32 and clipped to
+        [-1, 1]."""
         obs = stacked_obs
         if self.normalization is not None:
             obs = self.normalization.normalize_obs(obs)
-        action, _ = self.model.predict(obs, deterministic=True)
-        return np.clip(np.asarray(action, dtype=np.float64).reshape(-1), -1.0, 1.0)
+        obs = np.ascontiguousarray(obs, dtype=np.float64).reshape(-1, self.observation_size)
+        net = self.network
+        action = np.empty(obs.shape[0])
+        mlp_forward(obs, net.parameters, net.shapes, net.activation, action)
+        # in the action space's float32, as SB3's predict gives it to the env
+        return np.clip(action.astype(np.float32), -1.0, 1.0).astype(np.float64)
+
+
+ACTIVATION_CODES = {"Tanh": 0, "ReLU": 1}
+
+
+@dataclass(frozen=True)
+class PortableMlp:
+    """An MLP's layers packed for :func:`mlp_forward`: every layer's weights (row-major,
+    out x in) then its biases, in float64 (exact from float32), and each layer's shape."""
+
+    parameters: np.ndarray
+    shapes: np.ndarray  # (layers, 2): (out, in)
+    activation: int
+
+    @classmethod
+    def of(cls, layers: list[tuple[np.ndarray, np.ndarray]], activation: str) -> PortableMlp:
+        flat = [np.concatenate([np.ravel(w), np.ravel(b)]) for w, b in layers]
+        shapes = np.array([np.shape(w) for w, _ in layers], dtype=np.int64)
+        return cls(np.concatenate(flat).astype(np.float64), shapes, ACTIVATION_CODES[activation])
+
+
+@numba.njit(cache=True, error_model="numpy")
+def mlp_forward(x, parameters, shapes, activation, out):
+    """out[i] = the network's single output for input row x[i]: each layer b + W a, the sum
+    in index order, the activation (0: portable tanh, 1: ReLU) after every layer but the
+    last."""
+    width = 0
+    for layer in range(shapes.shape[0]):
+        width = max(width, shapes[layer, 0], shapes[layer, 1])
+    a = np.empty(width)
+    z = np.empty(width)
+    for i in range(x.shape[0]):
+        for c in range(shapes[0, 1]):
+            a[c] = x[i, c]
+        offset = 0
+        for layer in range(shapes.shape[0]):
+            rows, cols = shapes[layer, 0], shapes[layer, 1]
+            for r in range(rows):
+                acc = parameters[offset + rows * cols + r]
+                for c in range(cols):
+                    acc += parameters[offset + r * cols + c] * a[c]
+                z[r] = acc
+            offset += rows * cols + rows
+            last = layer == shapes.shape[0] - 1
+            for r in range(rows):
+                if last:
+                    a[r] = z[r]
+                elif activation == 0:
+                    a[r] = pm.tanh(z[r])
+                else:
+                    a[r] = max(z[r], 0.0)
+        out[i] = a[0]
 
 
 def _env_config(folder: Path, data: Mapping[str, Any]) -> QuarterCarEnvConfig:

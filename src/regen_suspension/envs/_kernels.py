@@ -10,6 +10,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from .. import portable_math as pm
 from ..physics._jit import JIT, borrowed
 from ..physics.interval import (
     C_SPACING,
@@ -79,7 +80,7 @@ def apply_actions(
         a = previous[i] + min(max(a - previous[i], -max_change), max_change)
         applied[i] = a
         if log_scale:
-            damping = damping_lo * (damping_hi / damping_lo) ** (0.5 * (a + 1.0))
+            damping = damping_lo * pm.pow_positive(damping_hi / damping_lo, 0.5 * (a + 1.0))
         else:
             damping = damping_lo + 0.5 * (a + 1.0) * (damping_hi - damping_lo)
         if damping <= 0.0:

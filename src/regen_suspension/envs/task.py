@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import portable_math as pm
 from ..metrics.energy import energy_metrics_from_sums
 from ..metrics.ride import ride_metrics_from_sums
 from ..physics.layout import FAILURE_NONE, SENSOR_NAMES
@@ -181,7 +182,7 @@ class QuarterCarTask:
         self._use_estimate = cutoff_hz is not None
         if self._use_estimate:
             w = 2 * np.pi * cutoff_hz
-            self._estimate_decay = float(np.exp(-w * self.dt))
+            self._estimate_decay = pm.exp(-w * self.dt)
             self._estimate_gain = (1.0 - self._estimate_decay) / w
 
     def _start_estimate(self, envs: Sequence[int]) -> None:

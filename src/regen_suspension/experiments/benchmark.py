@@ -18,6 +18,7 @@ The summary, tables and figures are :mod:`.benchmark_report`'s.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import io
 import multiprocessing
@@ -38,7 +39,7 @@ from ..physics import limits
 from ..physics.load_map import LoadMap
 from ..physics.presets import RSA_PRESETS, VEHICLES, RsaPresetName, VehicleName
 from ..physics.quarter_car import QuarterCar
-from ..physics.road import IsoRoad, RoadClass
+from ..physics.road import IsoRoad, RoadClass, RoadProfile
 from ..provenance import (
     OutputLocationError,
     check_output_folder,
@@ -60,7 +61,7 @@ from .tuning import TUNING_SEED_BASE
 TUNING_SEEDS = range(TUNING_SEED_BASE, TUNING_SEED_BASE + 64)
 #: The per-run columns before the metrics (``simulate``'s names, then ``failure_code``).
 KEY_COLUMNS = ("label", "controller", "fixed_damping_n_s_per_m", "road_class", "speed_m_s",
-               "seed")  # fmt: skip
+               "seed", "road_perturbation_ulp")  # fmt: skip
 UNITS_FOLDER = ".units"
 #: More road seeds than a study can run (each a car in every unit's batch).
 MAX_SEEDS = 1000
@@ -135,6 +136,18 @@ class TraceSpec(FrozenModel):
     seconds: float = Field(4.0, gt=0, le=60)
 
 
+class PerturbationSpec(FrozenModel):
+    """The last-bit probe (``docs/reproducibility.md``): the ``labels`` run again on every
+    road with each elevation sample moved up by one ulp. A road whose a_w changes by more
+    than ``threshold`` (relative) marks its cell chaotic: there a result is reproducible as
+    a statistic, and the report gives every entry's 95 % half width of a_w against
+    ``target_half_width_pct`` of its mean, with the roads that would reach it."""
+
+    labels: tuple[str, ...] = Field(min_length=1, description="entries or sweep points")
+    threshold: float = Field(1e-6, gt=0, lt=1, description="relative a_w change of a road")
+    target_half_width_pct: float = Field(2.0, gt=0, le=50)
+
+
 class BenchmarkSpec(FrozenModel):
     """A study of controllers on ISO 8608 roads (SI units): every entry on every class,
     speed and road seed, metrics over ``duration_s`` after a discarded ``warmup_s``."""
@@ -159,6 +172,7 @@ class BenchmarkSpec(FrozenModel):
     )
     controllers: tuple[ControllerEntry, ...] = ()
     trace: TraceSpec | None = None
+    perturbation: PerturbationSpec | None = None
     workers: int = Field(1, ge=1, le=64, description="processes (one unit each at a time)")
 
     @field_validator("seeds", mode="before")
@@ -230,6 +244,11 @@ class BenchmarkSpec(FrozenModel):
             raise ValueError(f"entry labels must be unique; repeated: {repeated} (give label:)")
         if self.trace is not None:
             self._check_trace(self.trace, labels)
+        if self.perturbation is not None:
+            unknown = sorted(set(self.perturbation.labels) - set(labels))
+            if unknown:
+                raise ValueError(f"perturbation.labels: {unknown} are not entries; valid: "
+                                 f"{labels}")  # fmt: skip
         return self
 
     def _check_trace(self, trace: TraceSpec, labels: list[str]) -> None:
@@ -271,9 +290,15 @@ class Unit:
     controller: str
     law: Any  # a Controller, or a passive absorber
     fixed_damping_n_s_per_m: float | None = None
+    perturbed: bool = False  # the last-bit probe: every road sample one ulp up
 
     def describe(self) -> dict[str, Any]:
         return describe_law(self.controller, self.law)
+
+    @property
+    def name(self) -> str:
+        """Unique among a run's units (a probe shares its entry's label)."""
+        return self.label + (" [+1 ulp]" if self.perturbed else "")
 
 
 def units(spec: BenchmarkSpec) -> list[Unit]:
@@ -287,8 +312,13 @@ def units(spec: BenchmarkSpec) -> list[Unit]:
                         strict=True)
     ]  # fmt: skip
     nominal = preset.nominal_load_resistance_ohm
-    return sweep + [Unit(e.name, e.controller, e.law(nominal, spec.rsa_preset))
-                    for e in spec.controllers]  # fmt: skip
+    entries = sweep + [Unit(e.name, e.controller, e.law(nominal, spec.rsa_preset))
+                       for e in spec.controllers]  # fmt: skip
+    if spec.perturbation is None:
+        return entries
+    probes = [dataclasses.replace(u, perturbed=True) for u in entries
+              if u.label in spec.perturbation.labels]  # fmt: skip
+    return entries + probes
 
 
 #: The package's sources a unit's rows depend on (the physics, the metrics, the controllers and
@@ -296,7 +326,7 @@ def units(spec: BenchmarkSpec) -> list[Unit]:
 #: configs, the roads and laws a unit is built from); the report's code,
 #: which only reads the rows, is not among them, so a change there reuses the saved units.
 UNIT_SOURCES = ("physics/*.py", "metrics/*.py", "agents/*.py", "envs/*.py", "config.py",
-                "_numba_cache.py", "experiments/benchmark.py",
+                "_numba_cache.py", "portable_*.py", "experiments/benchmark.py",
                 "experiments/evaluate.py")  # fmt: skip
 
 
@@ -321,7 +351,7 @@ def unit_key(spec: BenchmarkSpec, unit: Unit, sources: str) -> str:
     from .. import __version__
 
     record = {"law": unit.describe(), "label": unit.label, "window": _window(spec),
-              "version": __version__, "sources": sources}  # fmt: skip
+              "version": __version__, "sources": sources, "perturbed": unit.perturbed}  # fmt: skip
     return hashlib.sha256(dumps(record).encode()).hexdigest()[:20]
 
 
@@ -344,6 +374,9 @@ def run_unit(spec: BenchmarkSpec, unit: Unit):
     import pandas as pd
 
     roads, speeds, index = _roads(spec)
+    if unit.perturbed:
+        roads = [RoadProfile(r.spacing_m, np.nextafter(r.elevation_m, np.inf), r.description)
+                 for r in roads]  # fmt: skip
     vehicle = spec.corner
     window = (roads, speeds, spec.duration_s, spec.warmup_s)
     if unit.controller in PASSIVE:
@@ -353,6 +386,7 @@ def run_unit(spec: BenchmarkSpec, unit: Unit):
                           failures="record")  # fmt: skip
     fixed = np.nan if unit.fixed_damping_n_s_per_m is None else unit.fixed_damping_n_s_per_m
     rows = pd.DataFrame(index, columns=["road_class", "speed_m_s", "seed"])
+    rows["road_perturbation_ulp"] = int(unit.perturbed)
     rows.insert(0, "fixed_damping_n_s_per_m", fixed)
     rows.insert(0, "controller", unit.controller)
     rows.insert(0, "label", unit.label)
@@ -405,16 +439,16 @@ def run_benchmark(
     cache.mkdir(parents=True, exist_ok=True)
     sources = _sources_digest()
     work = units(spec)
-    paths = {u.label: cache / f"{unit_key(spec, u, sources)}.parquet" for u in work}
-    rows = {u.label: _load(paths[u.label]) if paths[u.label].exists() else None for u in work}
+    paths = {u.name: cache / f"{unit_key(spec, u, sources)}.parquet" for u in work}
+    rows = {u.name: _load(paths[u.name]) if paths[u.name].exists() else None for u in work}
     for unit in work:
-        if rows[unit.label] is not None and on_unit:
+        if rows[unit.name] is not None and on_unit:
             on_unit(unit, False)
-    todo = [u for u in work if rows[u.label] is None]
+    todo = [u for u in work if rows[u.name] is None]
 
     def finished(unit: Unit, result) -> None:
-        _save(result, paths[unit.label])
-        rows[unit.label] = result
+        _save(result, paths[unit.name])
+        rows[unit.name] = result
         if on_unit:
             on_unit(unit, True)
 
@@ -432,7 +466,7 @@ def run_benchmark(
     for stale in cache.glob("*.parquet"):  # units of older specs or sources
         if stale.name not in keep:
             stale.unlink()
-    return pd.concat([rows[u.label] for u in work], ignore_index=True)
+    return pd.concat([rows[u.name] for u in work], ignore_index=True)
 
 
 def _share_cores(threads: int) -> None:
@@ -483,7 +517,7 @@ def traces(spec: BenchmarkSpec, best_fixed: dict[tuple[str, float], str]) -> dic
     if spec.trace is None:
         return {}
     trace = spec.trace
-    by_label = {u.label: u for u in units(spec)}
+    by_label = {u.label: u for u in units(spec) if not u.perturbed}
     road = IsoRoad(road_class=trace.road_class).profile(
         trace.speed_m_s * (spec.warmup_s + spec.duration_s + 1.0),
         np.random.default_rng(trace.seed),
@@ -503,6 +537,7 @@ def traces(spec: BenchmarkSpec, best_fixed: dict[tuple[str, float], str]) -> dic
 def benchmark_provenance(spec: BenchmarkSpec) -> dict[str, Any]:
     """The resolved spec (every entry's resolved law and the sweep's loads), version, commit."""
     resolved = spec.model_dump(mode="json")
-    resolved["units"] = [{"label": u.label, "law": u.describe()} for u in units(spec)]
+    resolved["units"] = [{"label": u.label, "law": u.describe()} for u in units(spec)
+                         if not u.perturbed]  # fmt: skip
     resolved["cpu_count"] = os.cpu_count()
     return provenance(resolved)

@@ -32,7 +32,10 @@ FIGURES = ("aw_vs_harvest.png", "aw_vs_tyre_load.png", "bars.png", "traces.png")
 #: the best fixed load of a cell where every sweep point failed on some road
 NO_BEST = "every fixed load failed on a road"
 OUTPUTS = ("runs.parquet", "runs.csv", "summary.parquet", "summary.csv", "summary.md",
-           "provenance.json", *FIGURES)  # fmt: skip
+           "provenance.json", "perturbation.csv", *FIGURES)  # fmt: skip
+#: the probe's per-road changes: (metric, column, relative)
+PROBED = (("weighted_rms_accel", "aw", True), ("mean_harvested_power_w", "harvest", True),
+          ("bump_stop_hits", "bump_hits", False), ("rebound_stop_hits", "rebound_hits", False))
 
 
 def _front(aw: np.ndarray, harvest: np.ndarray) -> np.ndarray:
@@ -112,6 +115,100 @@ def summarize(runs, spec: BenchmarkSpec):
                     row[column], row[f"{column}_ci"] = d["mean"], d["ci95"]
             rows.append(row)
     return pd.DataFrame(rows), best
+
+
+def perturbation_table(runs, spec: BenchmarkSpec):
+    """Per cell, how the probe's one-ulp road change spread: over its entries' roads, the
+    median and largest relative change of a_w and harvest, the largest change of the stop
+    hits, the share of roads whose a_w moved by more than the threshold, and whether that
+    marks the cell chaotic (any road did). None without a probe."""
+    import pandas as pd
+
+    probe = spec.perturbation
+    if probe is None:
+        return None
+    keys = ["label", "road_class", "speed_m_s", "seed"]
+    base = runs[runs["road_perturbation_ulp"] == 0].set_index(keys)
+    moved = runs[runs["road_perturbation_ulp"] == 1].set_index(keys)
+    base = base.loc[moved.index]
+    rows = []
+    for (road_class, speed), cell in moved.groupby(level=["road_class", "speed_m_s"],
+                                                   sort=False):  # fmt: skip
+        ref = base.loc[cell.index]
+        row: dict[str, Any] = {"road_class": road_class, "speed_m_s": speed,
+                               "roads": len(cell)}  # fmt: skip
+        for name, column, relative in PROBED:
+            change = (cell[name] - ref[name]).abs().to_numpy()
+            if relative:
+                change = change / ref[name].abs().to_numpy()
+                row[f"{column}_change_median"] = float(np.median(change))
+            row[f"{column}_change_max"] = float(np.max(change))
+        aw = ((cell["weighted_rms_accel"] - ref["weighted_rms_accel"]).abs()
+              / ref["weighted_rms_accel"]).to_numpy()  # fmt: skip
+        row["roads_over_threshold"] = int(np.count_nonzero(aw > probe.threshold))
+        row["chaotic"] = bool(row["roads_over_threshold"] > 0)
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def mark_chaotic(summary, perturbation, spec: BenchmarkSpec):
+    """The summary with each cell's ``chaotic`` mark and every row's a_w half width (% of its
+    mean), and the roads that half width would need to reach the target (t-interval width
+    falls as 1/sqrt(roads))."""
+    summary = summary.copy()
+    aw = summary["weighted_rms_accel"]
+    summary["aw_half_width_pct"] = 100.0 * (summary["weighted_rms_accel_hi"] - aw) / aw
+    if perturbation is None:
+        return summary
+    chaotic = {(r.road_class, r.speed_m_s): r.chaotic for r in perturbation.itertuples()}
+    cells = zip(summary["road_class"], summary["speed_m_s"], strict=True)
+    summary["chaotic"] = [chaotic[cell] for cell in cells]
+    target = spec.perturbation.target_half_width_pct
+    needed = np.ceil(summary["n_seeds"] * (summary["aw_half_width_pct"] / target) ** 2)
+    summary["roads_for_target"] = np.where(summary["aw_half_width_pct"] > target, needed,
+                                           summary["n_seeds"])  # fmt: skip
+    return summary
+
+
+def perturbation_markdown(perturbation, summary, spec: BenchmarkSpec) -> str:
+    """The probe's table and, in the chaotic cells, the entries whose a_w half width misses
+    the target."""
+    probe = spec.perturbation
+    lines = [
+        "## Sensitivity to the last bit\n",
+        f"{', '.join(probe.labels)} run again on every road with each elevation sample one "
+        f"ulp higher (`perturbation` in the spec). A cell where some road's a_w moved by more "
+        f"than {probe.threshold:g} (relative) is chaotic: its per-road numbers are not stable "
+        "against any change of arithmetic (another version, a different compiler), only its "
+        "statistics are. Changes per road: a_w and harvest relative (median / largest), stop "
+        "hits in hits.\n",
+        "| class | speed | roads | a_w | harvest | bump hits | rebound hits | roads over | "
+        "chaotic |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---|",
+    ]
+    for r in perturbation.itertuples():
+        lines.append(
+            f"| {r.road_class} | {r.speed_m_s:g} m/s | {r.roads} | "
+            f"{r.aw_change_median:.1e} / {r.aw_change_max:.1e} | "
+            f"{r.harvest_change_median:.1e} / {r.harvest_change_max:.1e} | "
+            f"{r.bump_hits_change_max:g} | {r.rebound_hits_change_max:g} | "
+            f"{r.roads_over_threshold} | {'yes' if r.chaotic else 'no'} |"
+        )
+    target = probe.target_half_width_pct
+    marked = summary[summary["chaotic"] & (summary["aw_half_width_pct"] > target)]
+    lines.append("")
+    if marked.empty:
+        lines.append(f"In the chaotic cells every entry's a_w is known to ±{target:g} % (95 %).")
+    else:
+        lines += [f"In the chaotic cells, the entries whose a_w 95 % half width exceeds "
+                  f"{target:g} % of the mean, and the roads that would bring it there:\n",
+                  "| class | speed | entry | a_w half width | roads | roads needed |",
+                  "|---|---:|---|---:|---:|---:|"]  # fmt: skip
+        for r in marked.itertuples():
+            lines.append(f"| {r.road_class} | {r.speed_m_s:g} m/s | {r.label} | "
+                         f"{r.aw_half_width_pct:.1f} % | {r.n_seeds} | "
+                         f"{int(r.roads_for_target)} |")  # fmt: skip
+    return "\n".join(lines) + "\n"
 
 
 def _entries(summary) -> list[str]:
@@ -242,7 +339,8 @@ def _changes(spec) -> str:
     return f" with {items}" if items else ""
 
 
-def summary_markdown(summary, best: list[dict], spec: BenchmarkSpec, meta: dict) -> str:
+def summary_markdown(summary, best: list[dict], spec: BenchmarkSpec, meta: dict,
+                     perturbation=None) -> str:  # fmt: skip
     laws = _entries(summary)
     seeds = f"{spec.seeds[0]}-{spec.seeds[-1]}" if list(spec.seeds) == list(
         range(spec.seeds[0], spec.seeds[-1] + 1)) else ", ".join(map(str, spec.seeds))  # fmt: skip
@@ -270,6 +368,8 @@ def summary_markdown(summary, best: list[dict], spec: BenchmarkSpec, meta: dict)
     for road_class, speed in spec.cells:
         parts += [f"### Class {road_class} at {speed:g} m/s\n",
                   cell_table(summary, road_class, speed) + "\n"]  # fmt: skip
+    if perturbation is not None:
+        parts.append(perturbation_markdown(perturbation, summary, spec))
     parts.append(f"_regen-suspension {meta['version']}, commit {meta['git_commit']}._\n")
     return "\n".join(parts)
 
@@ -401,7 +501,10 @@ def _parquet(frame, meta: dict) -> bytes:
 def write_results(runs, spec: BenchmarkSpec, out_dir: Path) -> dict[str, Any]:
     """Summarize ``runs``, draw the figures and replace the result set in ``out_dir`` as a
     whole (the spec, README and saved units are kept). Returns the summary and best loads."""
+    perturbation = perturbation_table(runs, spec)
+    runs = runs[runs["road_perturbation_ulp"] == 0].reset_index(drop=True)
     summary, best = summarize(runs, spec)
+    summary = mark_chaotic(summary, perturbation, spec)
     meta = benchmark_provenance(spec)
     best_by_cell = {(b["road_class"], b["speed_m_s"]): b["label"] for b in best}
     trace_data = traces(spec, best_by_cell)
@@ -410,7 +513,7 @@ def write_results(runs, spec: BenchmarkSpec, out_dir: Path) -> dict[str, Any]:
         "runs.csv": runs.to_csv(index=False),
         "summary.parquet": _parquet(summary, meta),
         "summary.csv": summary.to_csv(index=False),
-        "summary.md": summary_markdown(summary, best, spec, meta),
+        "summary.md": summary_markdown(summary, best, spec, meta, perturbation),
         "provenance.json": dumps({**meta, "best_fixed_load": best}),
         "aw_vs_harvest.png": _scatter_grid(summary, spec, "mean_harvested_power_w",
                                            "harvested power (W)", meta),
@@ -420,6 +523,8 @@ def write_results(runs, spec: BenchmarkSpec, out_dir: Path) -> dict[str, Any]:
     }  # fmt: skip
     if trace_data:
         files["traces.png"] = traces_png(trace_data, spec, meta)
+    if perturbation is not None:
+        files["perturbation.csv"] = perturbation.to_csv(index=False)
     with replaced_folder(Path(out_dir), OUTPUTS) as staging:
         for name, data in files.items():
             write_atomic(staging / name, data)

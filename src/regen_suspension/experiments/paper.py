@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydantic import Field
 
+from .. import portable_math as pm
 from ..config import FrozenModel
 from ..physics._array import FloatArray
 from ..physics.absorber import AbsorberOutput, PaperForceModel, RegenerativeAbsorber
@@ -85,8 +86,8 @@ def run_sinusoid(
     ``load_resistance_ohm`` is the fixed load of a resistive generator."""
     omega = 2 * np.pi * frequency_hz
     t = np.linspace(0.0, 1.0 / frequency_hz, samples + 1)
-    x = amplitude_m * np.sin(omega * t)
-    v = amplitude_m * omega * np.cos(omega * t)
+    x = amplitude_m * pm.sin(omega * t)
+    v = amplitude_m * omega * pm.cos(omega * t)
     a = -omega * omega * x
     output = absorber.evaluate(x, v, a, load_resistance_ohm)
     return SinusoidRun(amplitude_m, frequency_hz, t, x, v, output)

@@ -8,7 +8,53 @@ import math
 from typing import Any
 
 import numpy as np
-from scipy import stats
+
+from .. import portable_math as pm
+
+
+def student_t_cdf_central(t: float, dof: int) -> float:
+    """P(|T| <= t) for Student's t with ``dof`` (integer) degrees of freedom, by the finite
+    sums of Abramowitz & Stegun 26.7.3-4 in θ = atan(t / sqrt(dof)): even dof need only
+    sqrt (sin θ and cos θ are algebraic in t), odd dof one portable atan."""
+    if t <= 0.0:
+        return 0.0
+    denominator = dof + t * t
+    sin, cos2 = t / math.sqrt(denominator), dof / denominator
+    term, total = 1.0, 1.0
+    if dof % 2 == 0:  # sin θ (1 + cos²θ/2 + 1·3 cos⁴θ/(2·4) + ...)
+        for k in range(1, dof // 2):
+            term *= cos2 * (2 * k - 1) / (2 * k)
+            total += term
+        return sin * total
+    theta = pm.atan(t / math.sqrt(dof))
+    if dof == 1:
+        return 2.0 * theta / pm.PI
+    cos = math.sqrt(cos2)  # (2/π)(θ + sin θ cos θ (1 + 2 cos²θ/3 + 2·4 cos⁴θ/(3·5) + ...))
+    for k in range(1, (dof - 1) // 2):
+        term *= cos2 * (2 * k) / (2 * k + 1)
+        total += term
+    return 2.0 / pm.PI * (theta + sin * cos * total)
+
+
+def student_t_quantile(probability: float, dof: int) -> float:
+    """The ``probability`` quantile (> 0.5) of Student's t with integer ``dof``: the root of
+    the central CDF by bisection to the last bit, the same on every host (scipy's comes
+    through the C library's functions)."""
+    if not (0.5 < probability < 1.0) or dof < 1 or int(dof) != dof:
+        raise ValueError(f"student_t_quantile needs 0.5 < p < 1 and an integer dof >= 1; got "
+                         f"p={probability}, dof={dof}")  # fmt: skip
+    central = 2.0 * probability - 1.0
+    low, high = 0.0, 1.0
+    while student_t_cdf_central(high, int(dof)) < central:
+        high *= 2.0
+    while True:
+        middle = 0.5 * (low + high)
+        if middle in (low, high):
+            return high
+        if student_t_cdf_central(middle, int(dof)) < central:
+            low = middle
+        else:
+            high = middle
 
 
 def _half_width(values: np.ndarray) -> float:
@@ -16,7 +62,7 @@ def _half_width(values: np.ndarray) -> float:
     n = values.size
     if n < 2:
         return math.nan
-    return float(stats.t.ppf(0.975, n - 1) * values.std(ddof=1) / math.sqrt(n))
+    return float(student_t_quantile(0.975, n - 1) * values.std(ddof=1) / math.sqrt(n))
 
 
 def confidence(values: np.ndarray) -> dict[str, Any]:
@@ -46,11 +92,16 @@ def best_damping(damping: np.ndarray, a_w: np.ndarray) -> float:
     j = int(np.argmin(a_w))
     if j in (0, len(a_w) - 1) or damping[j - 1] <= 0:
         return float(damping[j])
-    x = np.log(damping[j - 1 : j + 2])
-    a, b, _ = np.polyfit(x, a_w[j - 1 : j + 2], 2)
+    x0, x1, x2 = (pm.log(float(c)) for c in damping[j - 1 : j + 2])
+    y0, y1, y2 = (float(v) for v in a_w[j - 1 : j + 2])
+    # the parabola through the three points (divided differences): y = y0 + d1 (x - x0) +
+    # a (x - x0)(x - x1), its vertex at x = (x0 + x1)/2 - d1 / (2a)
+    d1 = (y1 - y0) / (x1 - x0)
+    a = ((y2 - y1) / (x2 - x1) - d1) / (x2 - x0)
     if a <= 0:  # ties (flat): no vertex
         return float(damping[j])
-    return float(np.clip(np.exp(-b / (2 * a)), damping[j - 1], damping[j + 1]))
+    vertex = pm.exp(0.5 * (x0 + x1) - d1 / (2.0 * a))
+    return float(min(max(vertex, damping[j - 1]), damping[j + 1]))
 
 
 def lower_hull(points: list[tuple[float, float]]) -> list[tuple[float, float]]:

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import portable_math as pm
 from ..metrics.energy import energy_metrics_from_sums
 from ..metrics.iso2631 import WK_TABLE, rms, weighted_acceleration, wk_analog
 from ..metrics.ride import ride_metrics_from_sums
@@ -161,7 +162,7 @@ def wk_check(sample_rate_hz: float = 1000.0) -> list[dict[str, Any]]:
     for f, table in sorted(WK_TABLE.items()):
         cycles = max(40, int(20 * f))
         t = np.arange(int((cycles + 20 / f + 10) * sample_rate_hz / f)) / sample_rate_hz
-        y = weighted_acceleration(np.sin(2 * np.pi * f * t), sample_rate_hz)
+        y = weighted_acceleration(pm.sin(2 * np.pi * f * t), sample_rate_hz)
         gain = np.sqrt(2) * rms(y[-int(cycles * sample_rate_hz / f) :])
         rows.append(
             {"quantity": f"W_k at {f:g} Hz", "simulated": float(gain), "reference": table / 1000}

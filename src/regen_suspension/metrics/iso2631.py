@@ -9,10 +9,11 @@ W_k (vertical, seated) is the product of four analog sections (ISO 2631-1:1997, 
                        = (s^2 + ω5 s/Q5 + ω5^2) / (s^2 + ω6 s/Q6 + ω6^2)
                                                   f5 = 2.37 Hz, Q5 = 0.91, f6 = 3.35 Hz, Q6 = 0.91
 
-This module holds the one W_k implementation of the project: the analog cascade is put in
-state space section by section (well conditioned) and discretised exactly for a sample-and-hold
-input (zero-order hold) at the sampling rate. :class:`WkFilter` streams it over a batch; the
-simulator runs the same matrices with :func:`filter_step` inside its kernel.
+This module holds the one W_k implementation of the project: the analog cascade is
+discretised exactly for a sample-and-hold input (zero-order hold) at the sampling rate, mode by
+mode from its poles and residues, with the portable functions (the same bits on every host).
+:class:`WkFilter` streams it over a batch; the simulator runs the same matrices with
+:func:`filter_step` inside its kernel.
 """
 
 from __future__ import annotations
@@ -23,6 +24,8 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 from numpy.typing import ArrayLike
+
+from .. import portable_math as pm
 
 WK_CORNERS = {
     "f1": 0.4, "q1": 1 / math.sqrt(2), "f2": 100.0, "q2": 1 / math.sqrt(2),
@@ -51,10 +54,10 @@ def _sections() -> list[tuple[list[float], list[float]]]:
     c = WK_CORNERS
     w1, w2, w3, w4, w5, w6 = (2 * math.pi * c[k] for k in ("f1", "f2", "f3", "f4", "f5", "f6"))
     return [
-        ([1.0, 0.0, 0.0], [1.0, w1 / c["q1"], w1**2]),
-        ([w2**2], [1.0, w2 / c["q2"], w2**2]),
-        ([w4**2 / w3, w4**2], [1.0, w4 / c["q4"], w4**2]),
-        ([1.0, w5 / c["q5"], w5**2], [1.0, w6 / c["q6"], w6**2]),
+        ([1.0, 0.0, 0.0], [1.0, w1 / c["q1"], w1 * w1]),
+        ([w2 * w2], [1.0, w2 / c["q2"], w2 * w2]),
+        ([w4 * w4 / w3, w4 * w4], [1.0, w4 / c["q4"], w4 * w4]),
+        ([1.0, w5 / c["q5"], w5 * w5], [1.0, w6 / c["q6"], w6 * w6]),
     ]
 
 
@@ -65,29 +68,6 @@ def wk_analog(frequency_hz: ArrayLike) -> np.ndarray:
     for num, den in _sections():
         response = response * np.polyval(num, s) / np.polyval(den, s)
     return response
-
-
-def _cascade_state_space() -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
-    """Series connection of the four sections' state spaces (analog)."""
-    from scipy.signal import tf2ss
-
-    a = np.zeros((0, 0))
-    b = np.zeros((0, 1))
-    c = np.zeros((1, 0))
-    d = 1.0
-    for num, den in _sections():
-        a2, b2, c2, d2 = tf2ss(num, den)
-        d2 = float(d2[0, 0])
-        n1, n2 = a.shape[0], a2.shape[0]
-        # x1' = a x1 + b u ; y1 = c x1 + d u ; x2' = a2 x2 + b2 y1 ; y = c2 x2 + d2 y1
-        a_new = np.zeros((n1 + n2, n1 + n2))
-        a_new[:n1, :n1] = a
-        a_new[n1:, :n1] = b2 @ c
-        a_new[n1:, n1:] = a2
-        b_new = np.vstack([b, b2 * d])
-        c_new = np.hstack([d2 * c, c2])
-        a, b, c, d = a_new, b_new, c_new, d2 * d
-    return a, b, c, d
 
 
 @dataclass(frozen=True)
@@ -107,19 +87,70 @@ class DiscreteFilter:
         return self.b.shape[0]
 
 
-def _modal_form(a, b, c):
-    """Similarity transform to real 2x2 blocks: for λ = α + iβ with eigenvector v_r + i v_i,
-    ``A [v_r v_i] = [v_r v_i] [[α, β], [-β, α]]``."""
-    eigenvalues, vectors = np.linalg.eig(a)
-    if np.any(np.abs(eigenvalues.imag) < 1e-12):
-        raise ValueError("modal form expects complex pole pairs only")
-    keep = eigenvalues.imag > 0
-    columns, blocks = [], []
-    for lam, v in zip(eigenvalues[keep], vectors[:, keep].T, strict=True):
-        columns += [v.real, v.imag]
-        blocks.append([[lam.real, lam.imag], [-lam.imag, lam.real]])
-    t = np.column_stack(columns)
-    return np.array(blocks), np.linalg.solve(t, b), c @ t
+# Complex numbers as (re, im) pairs of floats, each operation written out: the design's bits
+# then come from IEEE operations alone (a C library's complex routines may fuse or reorder).
+def _mul(a, b):
+    return (a[0] * b[0] - a[1] * b[1], a[0] * b[1] + a[1] * b[0])
+
+
+def _div(a, b):
+    scale = b[0] * b[0] + b[1] * b[1]
+    return ((a[0] * b[0] + a[1] * b[1]) / scale, (a[1] * b[0] - a[0] * b[1]) / scale)
+
+
+def _polyval(coefficients, s):
+    """The polynomial (highest power first) at the complex s."""
+    acc = (0.0, 0.0)
+    for c in coefficients:
+        acc = _mul(acc, s)
+        acc = (acc[0] + c, acc[1])
+    return acc
+
+
+def _upper_pole(den):
+    """The pole of s^2 + a1 s + a0 in the upper half-plane (complex pairs only)."""
+    _, a1, a0 = den
+    disc = a0 - 0.25 * a1 * a1
+    if not disc > 0.0:
+        raise ValueError("the W_k design expects complex pole pairs only")
+    return (-0.5 * a1, math.sqrt(disc))
+
+
+def _phi1(w):
+    """(e^w - 1) / w of a complex w: its series near 0, where the quotient cancels."""
+    if w[0] * w[0] + w[1] * w[1] < 0.25:
+        total, term = (0.0, 0.0), (1.0, 0.0)  # w^j / (j + 1)!
+        for j in range(30):
+            total = (total[0] + term[0], total[1] + term[1])
+            term = _mul(term, w)
+            term = (term[0] / (j + 2), term[1] / (j + 2))
+        return total
+    sin, cos = pm.sincos(w[1])
+    growth = pm.exp(w[0])
+    return _div((growth * cos - 1.0, growth * sin), w)
+
+
+def _modal_zoh(sections, dt):
+    """The cascade's exact zero-order-hold discretisation in real modal form, from its
+    partial fractions W(s) = sum r/(s - p) + conj: the residue at a pole p of section k is
+    N_k(p) / (p - conj p) times the other sections at p; the mode x' = p x + u, y = r x
+    holds to x[n+1] = e^{p dt} x[n] + dt phi1(p dt) u[n], whose real and imaginary parts
+    are the block's two states (output 2 Re(r x))."""
+    blocks, b, c = [], [], []
+    for k, (num_k, den_k) in enumerate(sections):
+        p = _upper_pole(den_k)
+        residue = _div(_polyval(num_k, p), (0.0, 2.0 * p[1]))
+        for m, (num, den) in enumerate(sections):
+            if m != k:
+                residue = _mul(residue, _div(_polyval(num, p), _polyval(den, p)))
+        sin, cos = pm.sincos(p[1] * dt)
+        growth = pm.exp(p[0] * dt)
+        z = (growth * cos, growth * sin)
+        g = _phi1((p[0] * dt, p[1] * dt))
+        blocks.append([[z[0], -z[1]], [z[1], z[0]]])
+        b += [dt * g[0], dt * g[1]]
+        c += [2.0 * residue[0], -2.0 * residue[1]]
+    return np.array(blocks), np.array(b), np.array(c)
 
 
 #: complex pole pairs of the W_k cascade (band limits and weighting): its order is twice that,
@@ -128,21 +159,17 @@ WK_PAIRS = 4
 
 
 def wk_discrete(sample_rate_hz: float) -> DiscreteFilter:
-    """W_k discretised with a zero-order hold at ``sample_rate_hz``."""
-    from scipy.signal import cont2discrete
-
+    """W_k discretised with a zero-order hold at ``sample_rate_hz``: exactly, in modal form,
+    from the analog sections' poles and residues (``docs/physics.md`` §7), with the same bits
+    on every host (no LAPACK: its kernels depend on the CPU)."""
     if not sample_rate_hz >= 400.0:
         raise ValueError(
             f"sample_rate_hz={sample_rate_hz}: W_k extends to 100 Hz and needs >= 400 Hz"
         )
-    a, b, c, d = _cascade_state_space()
-    ad, bd, cd, dd, _ = cont2discrete((a, b, c, np.array([[d]])), 1.0 / sample_rate_hz, "zoh")
-    blocks, b_modal, c_modal = _modal_form(ad, bd[:, 0], cd[0])
-    assert blocks.shape == (WK_PAIRS, 2, 2)  # the cascade's, whatever the sample rate
-    return DiscreteFilter(
-        np.ascontiguousarray(blocks), np.ascontiguousarray(b_modal),
-        np.ascontiguousarray(c_modal), float(dd[0, 0]), float(sample_rate_hz),
-    )  # fmt: skip
+    blocks, b, c = _modal_zoh(_sections(), 1.0 / sample_rate_hz)
+    assert blocks.shape == (WK_PAIRS, 2, 2)  # one pole pair per section
+    # strictly proper (numerator degree 5, denominator 8): no feedthrough
+    return DiscreteFilter(blocks, b, c, 0.0, float(sample_rate_hz))
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
@@ -206,7 +233,7 @@ def rms(x: ArrayLike) -> np.ndarray:
 def vibration_dose_value(weighted_m_s2: ArrayLike, sample_rate_hz: float) -> np.ndarray:
     """VDV = (∫ a_w^4 dt)^(1/4) (m/s^1.75) over the last axis."""
     a = np.asarray(weighted_m_s2, dtype=np.float64)
-    return (np.sum(a**4, axis=-1) / sample_rate_hz) ** 0.25
+    return np.sqrt(np.sqrt(np.sum(a * a * (a * a), axis=-1) / sample_rate_hz))
 
 
 def crest_factor(weighted_m_s2: ArrayLike) -> np.ndarray:

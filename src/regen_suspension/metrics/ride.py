@@ -70,7 +70,7 @@ def ride_metrics_from_sums(sums) -> dict[str, np.ndarray]:
     return {
         "weighted_rms_accel": a_w,
         "rms_body_accel": np.sqrt(sums.sum_body_accel_sq / t),
-        "vdv": sums.sum_weighted_accel_4**0.25,
+        "vdv": np.sqrt(np.sqrt(sums.sum_weighted_accel_4)),
         "crest_factor": _crest_factor(sums.max_weighted_accel, a_w),
         "rms_suspension_travel": np.sqrt(sums.sum_deflection_sq / t),
         "max_suspension_travel": sums.max_deflection,

@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from pydantic import Field, model_validator
 
+from .. import portable_math as pm
 from ..config import FrozenModel
 from ._array import FloatArray, as_float_array
 from ._formula import formula
@@ -53,7 +54,7 @@ from .prototype import (
 def smoothed_sign(v, vs):
     """The sign of a velocity v smoothed over vs (m/s): ``tanh(v / vs)``, which keeps the
     Coulomb forces Lipschitz for a fixed-step integrator."""
-    return np.tanh(v / vs)
+    return pm.tanh(v / vs)
 
 
 @formula
@@ -201,7 +202,7 @@ class Friction(FrozenModel):
         """Friction force on the upper plate along +x (N); opposes the velocity."""
         v = as_float_array(velocity_m_s, "velocity_m_s")
         return -(
-            self.coulomb_force_n * np.tanh(v / self.smoothing_velocity_m_s)
+            self.coulomb_force_n * pm.tanh(v / self.smoothing_velocity_m_s)
             + self.viscous_coefficient_n_s_per_m * v
         )
 
@@ -345,7 +346,7 @@ class RegenerativeAbsorber(FrozenModel):
         return (
             self.plate_inertia_kg_m2
             + self.gear.equivalent_inertia_kg_m2
-            + self.rotor_inertia_kg_m2 * self.gear_ratio**2
+            + self.rotor_inertia_kg_m2 * self.gear_ratio * self.gear_ratio
         )
 
     @property
@@ -466,7 +467,7 @@ class RegenerativeAbsorber(FrozenModel):
                 g, v, *self.gear.drag_at_input, smoothed_sign(v, vs)
             )
             carried = self.inertia_beyond_first_carrier_kg_m2 * alpha + ratio * gen.torque_nm
-            mesh_torque = self.mesh_loss_factor * np.sign(g) * np.tanh(v / vs) * np.abs(carried)
+            mesh_torque = self.mesh_loss_factor * np.sign(g) * pm.tanh(v / vs) * np.abs(carried)
             friction_force = friction_force + drag_force - g * mesh_torque
             friction_loss = friction_loss + drag_loss + mesh_torque * omega
         inertial = -inertance * a

@@ -31,12 +31,13 @@ from dataclasses import dataclass
 import numpy as np
 from pydantic import Field
 
+from .. import portable_math as pm
 from ..config import FrozenModel
 from .gears import PlanetaryStage
 
 ISO_54_MODULES_M = (1e-3, 1.25e-3, 1.5e-3, 2e-3, 2.5e-3, 3e-3, 4e-3, 5e-3, 6e-3, 8e-3)
 PRESSURE_ANGLE_RAD = math.radians(20.0)
-ZONE_FACTOR = math.sqrt(2.0 / (math.sin(PRESSURE_ANGLE_RAD) * math.cos(PRESSURE_ANGLE_RAD)))
+ZONE_FACTOR = math.sqrt(2.0 / (pm.sin(PRESSURE_ANGLE_RAD) * pm.cos(PRESSURE_ANGLE_RAD)))
 # Face width guideline b = 6..12 m (10 m the common choice); the sizer takes the smallest module
 # whose strength-required width fits, so b lands where strength puts it inside this range.
 FACE_WIDTH_MODULES = (6.0, 12.0)
@@ -185,7 +186,8 @@ def tube_mass_and_inertia(
     outer_diameter_m: float, inner_diameter_m: float, length_m: float, density_kg_m3: float
 ) -> tuple[float, float]:
     """Mass (kg) and axial inertia (kg m^2) of a hollow cylinder: m (r_o^2 + r_i^2) / 2."""
-    r_o2, r_i2 = (outer_diameter_m / 2) ** 2, (inner_diameter_m / 2) ** 2
+    r_o, r_i = outer_diameter_m / 2, inner_diameter_m / 2
+    r_o2, r_i2 = r_o * r_o, r_i * r_i
     mass_kg = density_kg_m3 * math.pi * (r_o2 - r_i2) * length_m
     return mass_kg, mass_kg * (r_o2 + r_i2) / 2
 
@@ -219,7 +221,7 @@ def build_stage(
     )
     pin_kg, pin_j = tube_mass_and_inertia(bore_d, 0.0, face_width_m, rho)
     carrier_kg = plates_kg + count * pin_kg
-    carrier_j = plates_j + count * (pin_j + pin_kg * carrier_radius_m**2)
+    carrier_j = plates_j + count * (pin_j + pin_kg * carrier_radius_m * carrier_radius_m)
     ring_outer_d = module_m * (n_r + 2 * (1.25 + RING_RIM_MODULES))
     ring_kg, _ = tube_mass_and_inertia(ring_outer_d, module_m * n_r, face_width_m, rho)
     stage = PlanetaryStage(
@@ -251,7 +253,8 @@ def required_face_width_m(stresses_at_unit_width: MeshStresses, rule: SizingRule
 
     Contact safety grows as sqrt(b), bending safety as b.
     """
-    contact_m = (rule.contact_safety_factor / stresses_at_unit_width.contact_safety_factor) ** 2
+    ratio = rule.contact_safety_factor / stresses_at_unit_width.contact_safety_factor
+    contact_m = ratio * ratio
     bending_m = rule.bending_safety_factor / stresses_at_unit_width.bending_safety_factor
     return max(contact_m, bending_m)
 

@@ -18,6 +18,7 @@ from typing import Literal
 
 from pydantic import Field, model_validator
 
+from .. import portable_math as pm
 from ..config import FrozenModel
 
 
@@ -59,7 +60,7 @@ class PlanetaryStage(FrozenModel):
         # Neighbouring planets must clear each other: centre distance 2 a sin(π/n) with
         # a = m (n_s + n_p) / 2 must exceed the tip diameter m (n_p + 2) (standard addendum).
         if self.planet_count > 1 and (
-            (self.sun_teeth + self.planet_teeth) * math.sin(math.pi / self.planet_count)
+            (self.sun_teeth + self.planet_teeth) * pm.sin(math.pi / self.planet_count)
             <= self.planet_teeth + 2
         ):
             raise ValueError(
@@ -82,7 +83,7 @@ class PlanetaryStage(FrozenModel):
     def carrier_assembly_inertia_kg_m2(self) -> float:
         """Carrier plus planets' orbital inertia, J_c + n m_p r_c^2 (kg m^2)."""
         return self.carrier_inertia_kg_m2 + (
-            self.planet_count * self.planet_mass_kg * self.carrier_radius_m**2
+            self.planet_count * self.planet_mass_kg * self.carrier_radius_m * self.carrier_radius_m
         )
 
 
@@ -146,9 +147,9 @@ class EpicyclicGear(FrozenModel):
             self.planet_speed_ratios(),
             strict=True,
         ):
-            total += stage.sun_inertia_kg_m2 * sun**2
-            total += stage.carrier_assembly_inertia_kg_m2 * carrier**2
-            total += stage.planet_count * stage.planet_inertia_kg_m2 * planet**2
+            total += stage.sun_inertia_kg_m2 * (sun * sun)
+            total += stage.carrier_assembly_inertia_kg_m2 * (carrier * carrier)
+            total += stage.planet_count * stage.planet_inertia_kg_m2 * (planet * planet)
         return total
 
     @property

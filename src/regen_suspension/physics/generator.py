@@ -326,12 +326,14 @@ class ResistiveGenerator(FrozenModel):
     @property
     def short_circuit_damping_n_m_s(self) -> float:
         """Rotary damping k^2 / R_a at short circuit (N m s/rad), above the threshold."""
-        return self.emf_constant_v_s_per_rad**2 / self.armature_resistance_ohm
+        k = self.emf_constant_v_s_per_rad
+        return k * k / self.armature_resistance_ohm
 
     def rotary_damping_n_m_s(self, load_resistance_ohm: ArrayLike) -> FloatArray:
         """Incremental rotary damping k^2 / (R_a + R_L) in N m s/rad (0 at open circuit)."""
         r_load = self._check_load(load_resistance_ohm)
-        return self.emf_constant_v_s_per_rad**2 / (self.armature_resistance_ohm + r_load)
+        k = self.emf_constant_v_s_per_rad
+        return k * k / (self.armature_resistance_ohm + r_load)
 
     @staticmethod
     def _check_load(load_resistance_ohm: ArrayLike) -> FloatArray:

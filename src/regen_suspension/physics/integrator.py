@@ -25,6 +25,7 @@ import math
 import numba
 import numpy as np
 
+from .. import portable_math as pm
 from ..metrics.iso2631 import WK_PAIRS, filter_step
 from ._jit import JIT, borrowed, compiled_variant
 from .absorber import A_IND, RSA_KIND
@@ -352,7 +353,7 @@ def phi_functions(z):
             p3 += term / ((j + 1) * (j + 2) * (j + 3))
             term *= z / (j + 1)
         return p1, p2, p3
-    e = math.exp(z)
+    e = pm.exp(z)
     return (e - 1.0) / z, (e - 1.0 - z) / (z * z), (e - 1.0 - z - 0.5 * z * z) / (z * z * z)
 
 
@@ -369,8 +370,8 @@ def etd_coefficients(decay, h, out, col):
         return
     z = -decay * h
     p1, p2, p3 = phi_functions(z)
-    out[1, col] = math.exp(z)
-    out[2, col] = math.exp(0.5 * z)
+    out[1, col] = pm.exp(z)
+    out[2, col] = pm.exp(0.5 * z)
     half, _, _ = phi_functions(0.5 * z)
     out[3, col] = 0.5 * h * half
     out[4, col] = h * (p1 - 3.0 * p2 + 4.0 * p3)

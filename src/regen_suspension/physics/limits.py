@@ -62,15 +62,15 @@ MIN_PHYSICS_STEP_S = 1e-5
 #: constant load is ``simulate --load-resistance``). It also bounds the extra road a run needs.
 MAX_CONTROL_INTERVAL_S = 1.0
 
-#: Peak memory of generating an ISO 8608 realization, per road sample (bytes). Measured as the
-#: peak resident set at 1 M and 10 M samples (numpy 2.4): 161 B when the FFT length has a
-#: large prime factor (numpy's FFT then runs Bluestein's algorithm, ~140 B of it internal),
-#: 33 B for a smooth length. The length follows from the road length and cannot change without
-#: changing the realization, so the estimate takes the worst case with a 5 % margin.
-ROAD_GENERATION_BYTES_PER_SAMPLE = 170
+#: Peak memory of generating an ISO 8608 realization, per road sample (bytes): the result,
+#: which is the in-place transform's buffer (8 B), and the transform's table of roots of unity
+#: (a quarter of the period, complex: 4 B a sample); 12 B, measured in tests/test_limits.py,
+#: with an 8 % margin. (A realization is a whole period of a power-of-two FFT: up to twice
+#: the length asked for.)
+ROAD_GENERATION_BYTES_PER_SAMPLE = 13
 
 #: Largest memory the generation of one road may take (bytes): 2 GiB, a twelfth of the 24 GiB
-#: development machine. It admits 12.6 M samples, 446 km at the default 35 mm spacing, more
+#: development machine. It admits 165 M samples, 5837 km at the default 35 mm spacing, more
 #: than the longest ``simulate`` road; a longer request is refused before any allocation.
 MAX_ROAD_GENERATION_BYTES = 2 * 1024**3
 

@@ -89,7 +89,7 @@ class LoadMap:
         """K(x) = (1 + μ) (MR r g(x) k)^2 (N s ohm/m): the damping is ``K / (R_a + R_L)``."""
         k = self.absorber.generator.emf_constant_v_s_per_rad
         lever = self.lever_rad_per_m(stroke_m)
-        return (1.0 + self.absorber.mesh_loss_factor) * (k * lever) ** 2
+        return (1.0 + self.absorber.mesh_loss_factor) * (k * lever) * (k * lever)
 
     # -- the map -------------------------------------------------------------------------------
     def damping_n_s_per_m(

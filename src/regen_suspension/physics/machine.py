@@ -52,7 +52,7 @@ class PmsmDatasheet(FrozenModel):
             3.0
             * self.phase_resistance_ohm
             * self.rotor_inertia_kg_m2
-            / (self.torque_constant_nm_per_a_rms**2)
+            / (self.torque_constant_nm_per_a_rms * self.torque_constant_nm_per_a_rms)
         )
 
     def rewound(self, turns_factor: float) -> PmsmDatasheet:

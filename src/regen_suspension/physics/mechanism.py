@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from pydantic import Field, model_validator
 
+from .. import portable_math as pm
 from ..config import FrozenModel
 from ._array import FloatArray, as_float_array
 from ._formula import formula, where
@@ -104,12 +105,12 @@ class ArmMechanism(FrozenModel):
     @property
     def _separation_toggle(self) -> float:
         half_diff = (self.upper_joint_spacing_m - self.lower_joint_spacing_m) / 2
-        return math.sqrt(self.rod_length_m**2 - half_diff**2)
+        return math.sqrt(self.rod_length_m * self.rod_length_m - half_diff * half_diff)
 
     @property
     def _separation_low(self) -> float:
         half_sum = (self.upper_joint_spacing_m + self.lower_joint_spacing_m) / 2
-        return math.sqrt(max(self.rod_length_m**2 - half_sum**2, 0.0))
+        return math.sqrt(max(self.rod_length_m * self.rod_length_m - half_sum * half_sum, 0.0))
 
     @property
     def rest_separation_m(self) -> float:
@@ -136,7 +137,7 @@ class ArmMechanism(FrozenModel):
         """(rest separation m, toggle separation m, fold term m^2, P m^2) for
         :func:`arm_transmission`."""
         l_ab, l_cd, l_ad = self.upper_joint_spacing_m, self.lower_joint_spacing_m, self.rod_length_m
-        fold_term = ((l_ab + l_cd) / 2) ** 2 - l_ad**2
+        fold_term = ((l_ab + l_cd) / 2) * ((l_ab + l_cd) / 2) - l_ad * l_ad
         return self.rest_separation_m, self._separation_toggle, fold_term, l_ab * l_cd / 2
 
     # -- kinematics -------------------------------------------------------------------------
@@ -157,7 +158,7 @@ class ArmMechanism(FrozenModel):
     def angle(self, stroke_m: ArrayLike) -> FloatArray:
         """Bottom-plate angle θ(x) in rad, from the exact closure."""
         cos_theta = arm_transmission(self.check_stroke(stroke_m), *self.closure_coefficients)[0]
-        return np.arccos(cos_theta)
+        return pm.acos(cos_theta)
 
     def transmission(self, stroke_m: ArrayLike) -> tuple[FloatArray, FloatArray]:
         """Return (g, g') in rad/m and rad/m^2: g = dθ/dx and its stroke derivative.
@@ -175,7 +176,7 @@ class ArmMechanism(FrozenModel):
         cos_theta, g, g_slope = arm_transmission(
             self.check_stroke(stroke_m), *self.closure_coefficients
         )
-        theta = np.arccos(cos_theta)
+        theta = pm.acos(cos_theta)
         v = as_float_array(velocity_m_s, "velocity_m_s")
         a = as_float_array(acceleration_m_s2, "acceleration_m_s2")
         return ArmKinematics(
@@ -196,4 +197,4 @@ class ArmMechanism(FrozenModel):
         theta = self.angle(stroke_m)
         y = np.asarray(stroke_m, dtype=np.float64) + self.rest_separation_m
         l_ab, l_cd = self.upper_joint_spacing_m, self.lower_joint_spacing_m
-        return 4.0 * y / (l_cd * np.abs(l_ab * np.cos(theta) - l_cd))
+        return 4.0 * y / (l_cd * np.abs(l_ab * pm.cos(theta) - l_cd))

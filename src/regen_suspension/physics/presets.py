@@ -53,10 +53,10 @@ def scaled_gear(linear_scale: float, stage_efficiency: float) -> EpicyclicGear:
     stages = tuple(
         stage.model_copy(
             update={
-                "sun_inertia_kg_m2": stage.sun_inertia_kg_m2 * s**5,
-                "carrier_inertia_kg_m2": stage.carrier_inertia_kg_m2 * s**5,
-                "planet_inertia_kg_m2": stage.planet_inertia_kg_m2 * s**5,
-                "planet_mass_kg": stage.planet_mass_kg * s**3,
+                "sun_inertia_kg_m2": stage.sun_inertia_kg_m2 * (s * s * s * s * s),
+                "carrier_inertia_kg_m2": stage.carrier_inertia_kg_m2 * (s * s * s * s * s),
+                "planet_inertia_kg_m2": stage.planet_inertia_kg_m2 * (s * s * s * s * s),
+                "planet_mass_kg": stage.planet_mass_kg * (s * s * s),
                 "carrier_radius_m": stage.carrier_radius_m * s,
             }
         )

@@ -18,6 +18,8 @@ inertial term, ``F_stop`` the progressive bump/rebound stops, ``F_tyre >= 0`` un
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pydantic import Field, model_validator
 
@@ -166,13 +168,13 @@ class QuarterCar(FrozenModel):
     def body_frequency_hz(self) -> float:
         """Undamped body mode, sqrt(k k_t/(k + k_t) / m_s) / 2π (Hz)."""
         k, k_t = self.spring_stiffness_n_per_m, self.tire_stiffness_n_per_m
-        return (k * k_t / (k + k_t) / self.sprung_mass_kg) ** 0.5 / (2 * 3.141592653589793)
+        return math.sqrt(k * k_t / (k + k_t) / self.sprung_mass_kg) / (2 * 3.141592653589793)
 
     @property
     def wheel_hop_frequency_hz(self) -> float:
         """Wheel-hop mode, sqrt((k + k_t) / m_u) / 2π (Hz)."""
         k, k_t = self.spring_stiffness_n_per_m, self.tire_stiffness_n_per_m
-        return ((k + k_t) / self.unsprung_mass_kg) ** 0.5 / (2 * 3.141592653589793)
+        return math.sqrt((k + k_t) / self.unsprung_mass_kg) / (2 * 3.141592653589793)
 
 
 class Installation(FrozenModel):

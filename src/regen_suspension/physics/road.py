@@ -23,10 +23,11 @@ from typing import Annotated, Literal
 
 import numba
 import numpy as np
-import scipy.fft
 from pydantic import AfterValidator, Field, field_validator, model_validator
 
+from .. import portable_math as pm
 from ..config import FrozenModel
+from ..portable_fft import irfft_in_place
 from ._array import FloatArray
 from .limits import check_road_samples
 
@@ -42,7 +43,7 @@ def class_gd_n0(road_class: str) -> float:
         raise ValueError(
             f"unknown road class {road_class!r}; valid classes are {', '.join(ISO_CLASSES)}"
         )
-    return 16e-6 * 4.0 ** ISO_CLASSES.index(road_class)
+    return 16e-6 * 4 ** ISO_CLASSES.index(road_class)
 
 
 def _check_road_class(value: str) -> str:
@@ -58,7 +59,7 @@ def classify(gd_n0_m3: float) -> str:
     """ISO 8608 class of a G_d(n0) (m^3): class bounds are x0.5 and x2 of the geometric mean."""
     if not gd_n0_m3 > 0:
         raise ValueError(f"gd_n0_m3 must be > 0; got {gd_n0_m3}")
-    k = round(math.log(gd_n0_m3 / 16e-6, 4))
+    k = round(pm.log(gd_n0_m3 / 16e-6) / pm.log(4.0))
     return ISO_CLASSES[min(max(k, 0), len(ISO_CLASSES) - 1)]
 
 
@@ -198,20 +199,21 @@ class IsoRoad(FrozenModel):
         n = np.asarray(n_cycles_per_m, dtype=np.float64)
         inside = (n >= self.n_min_cycles_per_m) & (n <= self.n_max_cycles_per_m)
         safe = np.where(inside, n, REFERENCE_SPATIAL_FREQUENCY)
-        return np.where(
-            inside, self.gd_n0_m3 * (safe / REFERENCE_SPATIAL_FREQUENCY) ** -self.waviness, 0.0
-        )
+        shape = pm.pow_positive(safe / REFERENCE_SPATIAL_FREQUENCY, -self.waviness)
+        return np.where(inside, self.gd_n0_m3 * shape, 0.0)
 
     def band_variance_m2(self) -> float:
         """Elevation variance (m^2) of the band: the integral of G_d over it."""
         n0, w = REFERENCE_SPATIAL_FREQUENCY, self.waviness
         lo, hi = self.n_min_cycles_per_m, self.n_max_cycles_per_m
         if w == 1.0:
-            return self.gd_n0_m3 * n0 * math.log(hi / lo)
-        return self.gd_n0_m3 * n0**w * (hi ** (1 - w) - lo ** (1 - w)) / (1 - w)
+            return self.gd_n0_m3 * n0 * pm.log(hi / lo)
+        power = pm.pow_positive
+        return self.gd_n0_m3 * power(n0, w) * (power(hi, 1 - w) - power(lo, 1 - w)) / (1 - w)
 
     def sample_count(self, length_m: float, spacing_m: float | None = None) -> int:
-        """Samples of a realization of ``length_m`` (what its memory is reckoned from)."""
+        """Samples of a realization of ``length_m``: a period of the power-of-two FFT length
+        that covers it with a sample to spare, and the closing sample."""
         ds = self.default_spacing_m if spacing_m is None else spacing_m
         _check_grid(length_m, ds)
         return _fft_points(length_m, ds) + 1
@@ -220,7 +222,8 @@ class IsoRoad(FrozenModel):
         self, length_m: float, rng: np.random.Generator, spacing_m: float | None = None
     ) -> RoadProfile:
         """One realization of at least ``length_m`` metres (seeded by ``rng``); refused
-        before any allocation when it would need more than ``limits.MAX_ROAD_SAMPLES``."""
+        before any allocation when it would need more than ``limits.MAX_ROAD_SAMPLES``.
+        Its bits are the same on every host (:mod:`regen_suspension.portable_fft`)."""
         ds = self.default_spacing_m if spacing_m is None else spacing_m
         _check_grid(length_m, ds)
         if ds > 0.5 / self.n_max_cycles_per_m:
@@ -230,45 +233,54 @@ class IsoRoad(FrozenModel):
             )
         points = _fft_points(length_m, ds)
         check_road_samples(points + 1, length_m, ds)
-        elevation = np.empty(points + 1)  # the result; its first half holds the phases first
-        spectrum = self._spectrum(points, ds, rng, elevation[: points // 2 + 1])
-        if points <= FAST_FFT_MAX_POINTS:  # an episode's road: the reset's cost
-            elevation[:points] = scipy.fft.irfft(spectrum, n=points)
-        else:  # a long road: its memory (in place)
-            np.fft.irfft(spectrum, n=points, out=elevation[:points])
-        del spectrum
+        # The result's memory is the only buffer: the N/2 + 1 phases are drawn into its upper
+        # half, the spectrum written over its lower half (each bin after its phase is read),
+        # the transform done in place.
+        elevation = np.empty(points + 1)
+        half = points // 2
+        # uniform(0, 2π) draws 0 + 2π u from the stream that random() fills with u
+        rng.random(out=elevation[half:])
+        nyquist = _spectrum_in_place(
+            elevation, points, ds, self.gd_n0_m3, self.waviness,
+            self.n_min_cycles_per_m, self.n_max_cycles_per_m,
+        )  # fmt: skip
+        irfft_in_place(elevation[:points], nyquist)
         elevation[points] = elevation[0]  # close the period: length = points ds
         return RoadProfile(ds, elevation, self.model_dump(mode="json"))
 
-    def _spectrum(
-        self, points: int, ds: float, rng: np.random.Generator, phase: FloatArray
-    ) -> np.ndarray:
-        """The one-sided spectrum ``0.5 N sqrt(2 G_d(n) Δn) exp(i φ)`` of a realization,
-        built in place (one real and one complex array of N/2 + 1, the phases drawn into the
-        caller's buffer ``phase``) with the operations of :meth:`psd` and the plain formula
-        in their order, so every value is the same bit for bit (a test holds hashes)."""
-        n = np.fft.rfftfreq(points, d=ds)
-        outside = (n < self.n_min_cycles_per_m) | (n > self.n_max_cycles_per_m)
-        amplitude = n  # G_d(n) of psd(), in place
-        amplitude[outside] = REFERENCE_SPATIAL_FREQUENCY
-        amplitude /= REFERENCE_SPATIAL_FREQUENCY
-        amplitude **= -self.waviness
-        amplitude *= self.gd_n0_m3
-        amplitude[outside] = 0.0
-        del outside
-        amplitude *= 2.0  # sqrt(2 G_d Δn), Δn = 1 / (N ds)
-        amplitude *= 1.0 / (points * ds)
-        np.sqrt(amplitude, out=amplitude)
-        amplitude *= 0.5 * points
-        # uniform(0, 2π) draws 0 + 2π u from the stream that random() fills with u
-        rng.random(out=phase)
-        phase *= 2.0 * np.pi
-        spectrum = 1j * phase
-        np.exp(spectrum, out=spectrum)
-        spectrum *= amplitude
-        spectrum[0] = 0.0
-        spectrum[-1] = spectrum[-1].real  # Nyquist bin must be real; it is outside the band
-        return spectrum
+
+@numba.njit(cache=True, error_model="numpy")
+def _spectrum_in_place(buffer, points, ds, gd_n0, waviness, n_min, n_max):
+    """The one-sided spectrum ``X_k = 0.5 N sqrt(2 G_d(n_k) Δn) e^{i φ_k}`` of a realization,
+    n_k = k / (N ds), Δn = 1 / (N ds), written as complex pairs over ``buffer[:N]`` whose
+    upper half ``buffer[N/2:]`` holds the phases' uniforms u_k (φ_k = 2π u_k): bin k takes
+    floats 2k and 2k + 1, whose uniforms were those of bins 2k - N/2 and 2k + 1 - N/2,
+    already used. Returns Re X_{N/2} (the Nyquist bin, outside the band)."""
+    half = points // 2
+    dn = 1.0 / (points * ds)
+    nyquist_n = half * dn
+    nyquist = 0.0
+    if n_min <= nyquist_n <= n_max:
+        nyquist = _bin_amplitude(nyquist_n, dn, points, gd_n0, waviness) * pm.cos(
+            2.0 * pm.PI * buffer[points])
+    for k in range(half):
+        u = buffer[half + k]
+        n = k * dn
+        re = im = 0.0
+        if k > 0 and n_min <= n <= n_max:
+            amplitude = _bin_amplitude(n, dn, points, gd_n0, waviness)
+            s, c = pm.sincos(2.0 * pm.PI * u)
+            re, im = amplitude * c, amplitude * s
+        buffer[2 * k] = re
+        buffer[2 * k + 1] = im
+    return nyquist
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _bin_amplitude(n, dn, points, gd_n0, waviness):
+    """0.5 N sqrt(2 G_d(n) Δn) with G_d(n) = G_d(n0) (n / n0)^-w."""
+    g = gd_n0 * pm.pow_positive(n / REFERENCE_SPATIAL_FREQUENCY, -waviness)
+    return 0.5 * points * math.sqrt(2.0 * g * dn)
 
 
 class SineRoad(FrozenModel):
@@ -280,7 +292,7 @@ class SineRoad(FrozenModel):
 
     def profile(self, length_m: float, spacing_m: float = 0.01) -> RoadProfile:
         s = _grid(length_m, spacing_m)
-        z = self.amplitude_m * np.sin(2 * np.pi * s / self.wavelength_m)
+        z = self.amplitude_m * pm.sin(2 * np.pi * s / self.wavelength_m)
         return RoadProfile(spacing_m, z, self.model_dump(mode="json"))
 
 
@@ -297,7 +309,7 @@ class BumpRoad(FrozenModel):
         s = _grid(length_m, spacing_m)
         local = (s - self.position_m) / self.length_m
         inside = (local >= 0) & (local <= 1)
-        z = np.where(inside, 0.5 * self.height_m * (1 - np.cos(2 * np.pi * local)), 0.0)
+        z = np.where(inside, 0.5 * self.height_m * (1 - pm.cos(2 * np.pi * local)), 0.0)
         sign = -1.0 if self.kind == "pothole" else 1.0
         return RoadProfile(spacing_m, sign * z, self.model_dump(mode="json"))
 
@@ -322,7 +334,7 @@ class StepRoad(FrozenModel):
     def profile(self, length_m: float, spacing_m: float = 0.01) -> RoadProfile:
         s = _grid(length_m, spacing_m)
         rise = np.clip((s - self.position_m) / self.rise_length_m, 0.0, 1.0)
-        ramp = 0.5 * (1.0 - np.cos(np.pi * rise))  # smooth: no corner for the tyre to hit
+        ramp = 0.5 * (1.0 - pm.cos(np.pi * rise))  # smooth: no corner for the tyre to hit
         return RoadProfile(spacing_m, self.height_m * ramp, self.model_dump(mode="json"))
 
 
@@ -400,17 +412,11 @@ def _check_grid(length_m: float, spacing_m: float) -> None:
         raise ValueError(f"road length_m={length_m} is not finite in samples of {spacing_m} m")
 
 
-#: Up to this FFT length a road is transformed by scipy's pocketfft, which gives numpy's bits
-#: (checked over 200 lengths to 2 M) 2-3x faster on lengths with a large prime factor (an
-#: episode's road, 17 022 = 2 x 3 x 2837 samples: 0.7 against 2.1 ms) but into a temporary;
-#: longer roads go in place through numpy's, which keeps the memory bound of
-#: ``limits.ROAD_GENERATION_BYTES_PER_SAMPLE``.
-FAST_FFT_MAX_POINTS = 1 << 18
-
-
 def _fft_points(length_m: float, spacing_m: float) -> int:
-    """The realization's FFT length: even, covering ``length_m`` (it fixes every value)."""
-    return 2 * math.ceil(length_m / spacing_m / 2) + 2
+    """The realization's FFT length, its period in samples: the power of two (>= 4) that
+    covers ``length_m`` with a sample to spare (it fixes every value)."""
+    needed = math.ceil(length_m / spacing_m) + 1
+    return max(4, 1 << (needed - 1).bit_length())
 
 
 def _grid(length_m: float, spacing_m: float) -> FloatArray:

@@ -572,7 +572,7 @@ class QuarterCarSimulator:
         reduced = min(v.sprung_mass_kg * v.unsprung_mass_kg /
                       (v.sprung_mass_kg + v.unsprung_mass_kg)
                       for v in self._car_vehicles)  # fmt: skip
-        return 0.99 * MAX_SUBSTEPS * DAMPING_STEP / self.config.physics_step_s * reduced / mr**2
+        return 0.99 * MAX_SUBSTEPS * DAMPING_STEP / self.config.physics_step_s * reduced / (mr * mr)
 
     def step(
         self,

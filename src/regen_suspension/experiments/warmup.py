@@ -1,0 +1,76 @@
+"""The first run's compilation, said as it happens: numba compiles the kernels a study needs the
+first time they run on a machine (then loads them from its cache), which would otherwise
+show as a frozen progress bar and an ETA built from it.
+
+:func:`warm_up` runs one short unit of each kind of law a study holds (same cells, seeds and
+batch sizes, so the same kernels: the serial and the parallel ones), and :func:`compiling`
+shows "compiling kernels (first run only)" with the time elapsed while numba compiles,
+nothing when everything comes from the cache.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+from .benchmark import BenchmarkSpec, Unit, run_unit, units
+
+MESSAGE = "compiling kernels (first run only)"
+
+
+def representative_units(spec: BenchmarkSpec) -> list[Unit]:
+    """One unit of each kind of law (its class decides what compiles), probes left out."""
+    seen, picked = set(), []
+    for unit in units(spec):
+        kind = (type(unit.law).__name__, unit.controller.split(":")[0])
+        if unit.perturbed or kind in seen:
+            continue
+        seen.add(kind)
+        picked.append(unit)
+    return picked
+
+
+def warm_up(spec: BenchmarkSpec) -> None:
+    """Run each representative unit for one second of its cells (compiling what the study
+    will run, at the study's batch size); the rows are discarded."""
+    short = spec.model_copy(update={"duration_s": 1.0, "warmup_s": 0.0})
+    for unit in representative_units(short):
+        run_unit(short, unit)
+
+
+@contextmanager
+def compiling(echo, disable: bool = False, tick_s: float = 1.0) -> Iterator[dict]:
+    """While the block runs, count numba's compilations; once one starts, ``echo`` a line
+    with :data:`MESSAGE` and the seconds elapsed every ``tick_s`` (``echo(text, done)``),
+    and a last one when it ends. Yields a record: ``compiled`` (count) and ``seconds``."""
+    from numba.core import event
+
+    record = {"compiled": 0, "seconds": 0.0}
+    start = time.perf_counter()
+    stop = threading.Event()
+
+    class Counter(event.Listener):
+        def on_start(self, e):
+            record["compiled"] += 1
+
+        def on_end(self, e):
+            pass
+
+    def ticker() -> None:
+        while not stop.wait(tick_s):
+            if record["compiled"] and not disable:
+                echo(f"{MESSAGE}: {time.perf_counter() - start:.0f} s", False)
+
+    thread = threading.Thread(target=ticker, daemon=True)
+    thread.start()
+    try:
+        with event.install_listener("numba:compile", Counter()):
+            yield record
+    finally:
+        stop.set()
+        thread.join()
+        record["seconds"] = time.perf_counter() - start
+        if record["compiled"] and not disable:
+            echo(f"{MESSAGE}: done in {record['seconds']:.0f} s", True)
