@@ -95,3 +95,20 @@ def test_care_gain_is_scipys():
 def test_solve_refuses_a_singular_matrix():
     with pytest.raises(ValueError, match="singular"):
         portable_linalg.solve([[1.0, 2.0], [2.0, 4.0]], [[1.0], [1.0]])
+
+
+def test_the_portable_actor_is_torchs_and_rows_do_not_depend_on_their_batch():
+    from regen_suspension.agents.policy import TrainedPolicy, mlp_forward
+
+    policy = TrainedPolicy("v1-seed0")
+    obs = np.random.default_rng(0).normal(size=(33, policy.observation_size)).astype(np.float32)
+    normalized = policy.normalization.normalize_obs(obs)
+    torch_action, _ = policy.model.predict(normalized, deterministic=True)
+    assert np.max(np.abs(policy.act(obs) - np.clip(torch_action.ravel(), -1, 1))) < 1e-6
+    net = policy.network
+    rows = np.ascontiguousarray(normalized, dtype=np.float64)
+    together, alone = np.empty(33), np.empty(1)
+    mlp_forward(rows, net.parameters, net.shapes, net.activation, together)
+    for i in range(33):
+        mlp_forward(rows[i : i + 1], net.parameters, net.shapes, net.activation, alone)
+        assert alone[0] == together[i]

@@ -36,6 +36,10 @@ controllers:
   - controller: mixed-sh-add
   - controller: lqr
     sensors: true
+# the last-bit probe (docs/reproducibility.md): these entries again on every road moved up by one
+# ulp; cells where a road's a_w moves by more than 1e-6 are marked chaotic
+perturbation:
+  labels: [open circuit, nominal, ppo-v1-energy0.0125]
 trace:
   labels: [best-fixed, skyhook-sensors, ppo-v1-seed0]
   road_class: C

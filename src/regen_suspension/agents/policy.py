@@ -289,34 +289,42 @@ class PortableMlp:
 @numba.njit(cache=True, error_model="numpy")
 def mlp_forward(x, parameters, shapes, activation, out):
     """out[i] = the network's single output for input row x[i]: each layer b + W a, the sum
-    in index order, the activation (0: portable tanh, 1: ReLU) after every layer but the
-    last."""
+    in index order (bias first), the activation (0: portable tanh, 1: ReLU) after every layer
+    but the last. The rows are computed together, feature-major, so that the innermost loop
+    runs over the rows and vectorizes; each row's sum keeps its order (the same bits as one
+    row at a time)."""
+    n = x.shape[0]
     width = 0
     for layer in range(shapes.shape[0]):
         width = max(width, shapes[layer, 0], shapes[layer, 1])
-    a = np.empty(width)
-    z = np.empty(width)
-    for i in range(x.shape[0]):
-        for c in range(shapes[0, 1]):
-            a[c] = x[i, c]
-        offset = 0
-        for layer in range(shapes.shape[0]):
-            rows, cols = shapes[layer, 0], shapes[layer, 1]
-            for r in range(rows):
-                acc = parameters[offset + rows * cols + r]
-                for c in range(cols):
-                    acc += parameters[offset + r * cols + c] * a[c]
-                z[r] = acc
-            offset += rows * cols + rows
-            last = layer == shapes.shape[0] - 1
-            for r in range(rows):
+    a = np.empty((width, n))
+    z = np.empty((width, n))
+    for c in range(shapes[0, 1]):
+        for i in range(n):
+            a[c, i] = x[i, c]
+    offset = 0
+    for layer in range(shapes.shape[0]):
+        rows, cols = shapes[layer, 0], shapes[layer, 1]
+        for r in range(rows):
+            bias = parameters[offset + rows * cols + r]
+            for i in range(n):
+                z[r, i] = bias
+            for c in range(cols):
+                w = parameters[offset + r * cols + c]
+                for i in range(n):
+                    z[r, i] += w * a[c, i]
+        offset += rows * cols + rows
+        last = layer == shapes.shape[0] - 1
+        for r in range(rows):
+            for i in range(n):
                 if last:
-                    a[r] = z[r]
+                    a[r, i] = z[r, i]
                 elif activation == 0:
-                    a[r] = pm.tanh(z[r])
+                    a[r, i] = pm.tanh(z[r, i])
                 else:
-                    a[r] = max(z[r], 0.0)
-        out[i] = a[0]
+                    a[r, i] = max(z[r, i], 0.0)
+    for i in range(n):
+        out[i] = a[0, i]
 
 
 def _env_config(folder: Path, data: Mapping[str, Any]) -> QuarterCarEnvConfig:
