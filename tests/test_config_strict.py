@@ -21,7 +21,12 @@ from regen_suspension.agents.ppo_config import PpoHyperparameters
 from regen_suspension.agents.training import TrainArgs
 from regen_suspension.config import ConfigFileError, FrozenModel, load_model_file, read_yaml
 from regen_suspension.envs.spec import InlineRsa, QuarterCarEnvConfig, load_env_config, spec_path
-from regen_suspension.experiments.benchmark import BenchmarkSpec, ControllerEntry, TraceSpec
+from regen_suspension.experiments.benchmark import (
+    BenchmarkSpec,
+    ControllerEntry,
+    PerturbationSpec,
+    TraceSpec,
+)
 from regen_suspension.experiments.evaluate import EvaluateSpec
 from regen_suspension.experiments.simulate import SimulateSpec
 from regen_suspension.experiments.sweep import SearchSpec, SweepSpec
@@ -59,6 +64,7 @@ def instances() -> list[FrozenModel]:
         duration_s=5.0, fixed_loads_n_s_per_m=(100.0, 200.0, 400.0),
         controllers=(ControllerEntry(controller="skyhook", sensors=True),),
         trace=TraceSpec(labels=("skyhook-sensors",), start_s=1.0, seconds=2.0),
+        perturbation=PerturbationSpec(labels=("fixed 100",)),
     ))  # fmt: skip
     for model in all_models():
         with contextlib.suppress(ValidationError):  # needs arguments: reached via the presets
