@@ -164,13 +164,16 @@ def _horner(coefficients, z):
     return acc
 
 
-def _exp_core(hi, lo, k):
-    """e^(hi - lo) 2^k for |hi - lo| <= ln2 / 2 (fdlibm's rational form)."""
+def _exp_reduced(x):
+    """(e^r, k) with x = k ln2 + r, |r| <= ln2 / 2: Cody & Waite's reduction (k LN2_HI is
+    exact) and fdlibm's rational form of e^r."""
+    k = math.floor(x * INV_LN2 + 0.5)
+    hi = x - k * LN2_HI
+    lo = k * LN2_LO
     r = hi - lo
     t = r * r
     c = r - t * _horner(_EXP_P, t)
-    y = 1.0 - ((lo - (r * c) / (2.0 - c)) - hi)
-    return math.ldexp(y, k)
+    return 1.0 - ((lo - (r * c) / (2.0 - c)) - hi), k
 
 
 def exp(x):
@@ -181,22 +184,14 @@ def exp(x):
         return 0.0
     if abs(x) < 2.0**-28:
         return 1.0 + x
-    k = math.floor(x * INV_LN2 + 0.5)
-    hi = x - k * LN2_HI  # exact: k LN2_HI has 32 + 11 bits
-    lo = k * LN2_LO
-    return _exp_core(hi, lo, k)
+    y, k = _exp_reduced(x)
+    return math.ldexp(y, k)
 
 
 def _exp_small_range(x):
     """e^x for -45 <= x <= 0 without a library call (the scaling 2^k by exact products), so
     that a compiled pass calling it still vectorizes; ``tanh`` uses it."""
-    k = math.floor(x * INV_LN2 + 0.5)
-    hi = x - k * LN2_HI
-    lo = k * LN2_LO
-    r = hi - lo
-    t = r * r
-    c = r - t * _horner(_EXP_P, t)
-    y = 1.0 - ((lo - (r * c) / (2.0 - c)) - hi)
+    y, k = _exp_reduced(x)
     n = -k  # 0 .. 65: 2^-n as a product of 2^-1, 2^-2, 2^-4, ..., 2^-64
     y *= 0.5 if n & 1 else 1.0
     y *= 0.25 if n & 2 else 1.0
@@ -385,9 +380,9 @@ def _compiled(function, **callees):
 
 _horner_c = _compiled(_horner)
 _horner_desc_c = _compiled(_horner_desc)
-_exp_core_c = _compiled(_exp_core, _horner=_horner_c)
-exp_c = _compiled(exp, _exp_core=_exp_core_c)
-_exp_small_range_c = _compiled(_exp_small_range, _horner=_horner_c)
+_exp_reduced_c = _compiled(_exp_reduced, _horner=_horner_c)
+exp_c = _compiled(exp, _exp_reduced=_exp_reduced_c)
+_exp_small_range_c = _compiled(_exp_small_range, _exp_reduced=_exp_reduced_c)
 log_c = _compiled(log, _horner=_horner_c)
 pow_positive_c = _compiled(pow_positive, exp=exp_c, log=log_c)
 _sin_kernel_c = _compiled(_sin_kernel, _horner=_horner_c)
