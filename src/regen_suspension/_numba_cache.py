@@ -16,8 +16,13 @@ from pathlib import Path
 
 _PACKAGE = Path(__file__).resolve().parent
 #: the modules whose code numba compiles or inlines
-_COMPILED_SOURCES = ("physics/*.py", "metrics/*.py", "envs/_kernels.py", "portable_*.py",
-                     "agents/policy.py")
+_COMPILED_SOURCES = (
+    "physics/*.py",
+    "metrics/*.py",
+    "envs/_kernels.py",
+    "portable_*.py",
+    "agents/policy.py",
+)
 
 
 def source_key() -> str:

@@ -34,8 +34,12 @@ NO_BEST = "every fixed load failed on a road"
 OUTPUTS = ("runs.parquet", "runs.csv", "summary.parquet", "summary.csv", "summary.md",
            "provenance.json", "perturbation.csv", *FIGURES)  # fmt: skip
 #: the probe's per-road changes: (metric, column, relative)
-PROBED = (("weighted_rms_accel", "aw", True), ("mean_harvested_power_w", "harvest", True),
-          ("bump_stop_hits", "bump_hits", False), ("rebound_stop_hits", "rebound_hits", False))
+PROBED = (
+    ("weighted_rms_accel", "aw", True),
+    ("mean_harvested_power_w", "harvest", True),
+    ("bump_stop_hits", "bump_hits", False),
+    ("rebound_stop_hits", "rebound_hits", False),
+)
 
 
 def _front(aw: np.ndarray, harvest: np.ndarray) -> np.ndarray:

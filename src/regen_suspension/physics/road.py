@@ -262,7 +262,8 @@ def _spectrum_in_place(buffer, points, ds, gd_n0, waviness, n_min, n_max):
     nyquist = 0.0
     if n_min <= nyquist_n <= n_max:
         nyquist = _bin_amplitude(nyquist_n, dn, points, gd_n0, waviness) * pm.cos(
-            2.0 * pm.PI * buffer[points])
+            2.0 * pm.PI * buffer[points]
+        )
     for k in range(half):
         u = buffer[half + k]
         n = k * dn
