@@ -61,3 +61,32 @@ def test_a_cars_results_do_not_depend_on_its_chunk():
     for other in outcomes[1:]:
         for alone, batched in zip(outcomes[0], other, strict=True):
             assert np.array_equal(alone.view(np.int64), batched.view(np.int64))
+
+
+def test_a_batch_ends_in_the_same_bits_on_one_thread_and_on_two():
+    """The parallel kernel's threads take interleaved chunks (100 cars: 7 chunks of 16, so
+    the threads' shares differ); every car is advanced once, in the same bits as on one
+    thread, its clock moved by the run."""
+    import numba
+
+    from regen_suspension.physics.presets import vehicle_scale_rsa
+    from regen_suspension.physics.road import IsoRoad
+    from regen_suspension.physics.simulator import QuarterCarSimulator
+
+    rsa = vehicle_scale_rsa()
+    rng = np.random.default_rng(6)
+    roads = [IsoRoad(road_class=c).profile(30.0, rng) for c in "CDEF" * 25]
+    outcomes = []
+    before = numba.get_num_threads()
+    try:
+        for threads in (1, min(2, numba.config.NUMBA_NUM_THREADS)):
+            numba.set_num_threads(threads)
+            sim = QuarterCarSimulator(rsa.absorber, installation=rsa.installation)
+            sim.reset(roads, 20.0)
+            sim.run(1.0, np.linspace(0.0, 20.0, 100))
+            assert np.all(sim.car_time == sim.time) and sim.time > 0.99
+            outcomes.append([a.copy() for a in (sim.y, sim.stats, sim.sensors, sim.wk_state)])
+    finally:
+        numba.set_num_threads(before)
+    for one, two in zip(*outcomes, strict=True):
+        assert np.array_equal(one.view(np.int64), two.view(np.int64))

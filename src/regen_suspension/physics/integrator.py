@@ -20,7 +20,10 @@ every car's arithmetic the one it has alone (``docs/physics.md`` §10, ``docs/pe
 
 from __future__ import annotations
 
+import functools
 import math
+import threading
+from concurrent.futures import ThreadPoolExecutor
 
 import numba
 import numpy as np
@@ -298,7 +301,7 @@ def _outlook(veh, i, kinked, w, c, r_aux, z_road, zd_road, h, road_rate):
     return one, kink, switching, s, sd, sdd, inertance, damping
 
 
-@numba.njit(inline="always", **_JIT)
+@numba.njit(**_JIT)  # not inlined: its two callers inlined it at 4-9 s of a cold start
 def _substeps(veh, i, kinked, w, c, r_aux, z_road, zd_road, h, road_rate):
     """Sub-steps of the (rest of a) physics step h (s) of car i (slot c) from a stage-0
     evaluation (:func:`_outlook`): by the local rates (:func:`stiffest_rate`), the road
@@ -567,18 +570,21 @@ def _solid_depth(bump, rebound, solid, s):
     return max(-bump - s, s - rebound) - solid
 
 
-def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a, rk_b, rk_c,
-                  wk_blocks, wk_b, wk_c, wk_d, wk_state, stats, battery, battery_params, status,
-                  sensors, work, iwork, command, n_sub, trace, record):  # fmt: skip
-    """Advance every running car by ``n_sub`` physics steps. Cars are taken in chunks, the
-    chunks in parallel in the batched variant. A chunk's quantities are rows over its cars
-    (:mod:`.chunk`), and each stage is evaluated pass by pass over all its cars (those that
-    take sub-steps or failed too: what they compute there is discarded), so that the
-    processor overlaps their arithmetic and vectorizes it; a car that needs sub-steps then
-    takes them alone. Every car's arithmetic is the same, in the same order, whatever its
-    chunk, its neighbours or the thread. ``work`` and ``iwork`` (:func:`work_arrays`) are the
-    chunks' work arrays, allocated once per batch: allocating them per call cost page faults
-    and, for one car, a tenth of the call."""
+def _advance_chunks(chunks, y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a,
+                    rk_b, rk_c, wk_blocks, wk_b, wk_c, wk_d, wk_state, stats, battery,
+                    battery_params, status, sensors, work, iwork, command, n_sub, trace,
+                    record):  # fmt: skip
+    """Advance the running cars of the chunks ``first``, ``first + stride``, ... (``chunks``:
+    first, stride) by ``n_sub`` physics steps; returns their worst status code. A chunk's
+    quantities are rows over its cars (:mod:`.chunk`), and each stage is evaluated pass by
+    pass over all its cars (those that take sub-steps or failed too: what they compute there
+    is discarded), so that the processor overlaps their arithmetic and vectorizes it; a car
+    that needs sub-steps then takes them alone. Every car's arithmetic is the same, in the
+    same order, whatever its chunk, its neighbours or the thread (:func:`advance_parallel`
+    runs the strides on threads: interleaved, as a batch sorted by road class puts its rough
+    roads, which take the most sub-steps, at one end). ``work`` and ``iwork``
+    (:func:`work_arrays`) are the chunks' work arrays, allocated once per batch: allocating
+    them per call cost page faults and, for one car, a tenth of the call."""
     # the caller holds the arguments' memory for the call: their aliases need no reference
     # counts (_jit.borrowed); not the trace's, which a compiled caller may pass as a temporary
     y, veh, ap, road = borrowed(y), borrowed(veh), borrowed(ap), borrowed(road)
@@ -590,12 +596,14 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
     sensors, work, iwork = borrowed(sensors), borrowed(work), borrowed(iwork)
     command = borrowed(command)
     n_cars = y.shape[0]
+    width = 1 if _ONE_CAR else chunk_width(n_cars)
+    n_chunks = (n_cars + width - 1) // width
     stages = rk_b.shape[0]
     inductive = kind == RSA_KIND and ap[A_IND] > 0.0
     kinked = reverses_with_kink(kind)
-    width = 1 if _ONE_CAR else chunk_width(n_cars)
-    n_chunks = (n_cars + width - 1) // width
-    for chunk in numba.prange(n_chunks):
+    first_chunk, stride = chunks
+    worst = 0
+    for chunk in range(first_chunk, n_chunks, stride):
         first = chunk * width
         count = 1 if _ONE_CAR else min(first + width, n_cars) - first
         w = rows(work[chunk])
@@ -632,7 +640,8 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
                 if iw[I_RUN, c] != 0:
                     _stage_zero_road(w, c, i, h, t0[i] + step * h, road, spacing, distance0,
                                      speed, rk_c)  # fmt: skip
-            rhs_slots(w, 0, count, kind, ap)
+            # (np.int64: a literal would compile the callee once more, for Literal[int])
+            rhs_slots(w, np.int64(0), count, kind, ap)
             _copy_rows(w, R_K0, R_DY, N_STATE, 0, count)
             _start_sums_rows(w, rk_b[0], 0, count)
             _copy_rows(w, R_AUX, R_AUXD, N_AUX_ALL, 0, count)
@@ -650,7 +659,7 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
                 iw[I_BRANCHES, c] = _branches(veh, i, kinked, w, c, z_road, zd_road)
                 fine = 1
                 if w[R_ONE, c] == 0.0:
-                    fine = _substeps(veh, i, kinked, w, c, R_AUX, z_road, zd_road, h,
+                    fine = _substeps(veh, i, kinked, w, c, np.int64(R_AUX), z_road, zd_road, h,
                                      w[R_RATE, c])  # fmt: skip
                 iw[I_FINE, c] = fine
                 iw[I_FAST, c] = 1 if fine == 1 else 0
@@ -676,7 +685,7 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
                         i = first + c
                         _stage_road(w, c, i, st, h, t0[i] + step * h, road, spacing, distance0,
                                     speed, rk_c)  # fmt: skip
-                rhs_slots(w, 0, count, kind, ap)
+                rhs_slots(w, np.int64(0), count, kind, ap)
                 for c in range(np.uint64(count)):
                     _add_stage(w, c, st, rk_b[st])
                 # (for every car: a car that takes sub-steps starts them from stage 0's)
@@ -724,7 +733,7 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
             _road_into(w, c, road, i, spacing, distance0[i] + speed[i] * t_end, speed[i])
             for j in MECHANICAL:
                 w[R_YST + j, c] = w[R_Y + j, c]
-        rhs_slots(w, 0, count, kind, ap)
+        rhs_slots(w, np.int64(0), count, kind, ap)
         for c in range(count):
             i = first + c
             for j in range(N_AUX):
@@ -744,9 +753,8 @@ def _advance_cars(y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a
             for j in range(2 * WK_PAIRS):
                 wk_state[i, j] = w[R_WK + j, c]
             t0[i] = t0[i] + iw[I_DONE, c] * h  # a failed car's clock stops at its last state
-    worst = 0
-    for i in range(n_cars):
-        worst = max(worst, status[i])
+        for c in range(count):
+            worst = max(worst, status[first + c])
     return worst
 
 
@@ -821,7 +829,7 @@ def _substep_car(w, iw, c, i, step, h, veh, kind, ap, road, spacing, distance0, 
         depth = _solid_depth(veh[i, V_BUMP], veh[i, V_REBOUND], veh[i, V_SOLID],
                              w[R_AUXD + X_S, c])  # fmt: skip
         w[R_STATS + S_SOLID_MAX, c] = max(w[R_STATS + S_SOLID_MAX, c], depth)
-        n_left = _substeps(veh, i, kinked, w, c, R_AUXD, z_road, zd_road, h - elapsed,
+        n_left = _substeps(veh, i, kinked, w, c, np.int64(R_AUXD), z_road, zd_road, h - elapsed,
                            w[R_RATE, c])  # fmt: skip
     w[R_STATS + S_FINE_STEPS, c] -= 1  # count the sub-steps beyond one
     return finite
@@ -899,12 +907,38 @@ def _record(row, t, w, c, a_w):
     row[9] = w[R_AUX + X_STROKE, c]
 
 
-advance_serial = numba.njit(**_JIT)(_advance_cars)
-advance_parallel = compiled_variant(_advance_cars, "_advance_cars_parallel", parallel=True)
+#: the chunks ``first, first + stride, ...`` of a batch without the GIL: the serial kernel is
+#: ``advance_chunks((0, 1), ...)``, the parallel one its strides on threads
+#: (:func:`advance_parallel`). Threads of Python rather than numba's parallel loop: compiling
+#: its parfor over this body took 70 s of a cold start (docs/performance.md), and its equal
+#: halves of a batch sorted by road class left a core idle where the roads were smooth
+advance_chunks = numba.njit(nogil=True, **_JIT)(_advance_chunks)
+advance_serial = functools.partial(advance_chunks, (0, 1))
 #: one car, the chunk's width a constant 1 so that the passes compile to straight-line code
-#: (one car's ten physics steps 4.9 -> 3.6 us): inlined into its callers (the fused env step)
-advance_one_car = compiled_variant(_advance_cars, "_advance_one_car", inline="always",
+#: (one car's ten physics steps 4.9 -> 3.6 us): inlined into its callers (the fused env step,
+#: ``chunks = (0, 1)``), which hold its arguments' memory
+advance_one_car = compiled_variant(_advance_chunks, "_advance_one_car", inline="always",
                                    _ONE_CAR=True)  # fmt: skip
+_threads = threading.local()  # each calling thread's pool (numba's thread count is per thread)
+
+
+def advance_parallel(*args):
+    """:func:`advance_chunks`'s arguments after ``chunks``: the batch on as many threads
+    as numba's ``get_num_threads()`` (``NUMBA_NUM_THREADS``, ``numba.set_num_threads``), the
+    calling thread one of them; the worst status code."""
+    threads = numba.get_num_threads()
+    if threads == 1:
+        return advance_chunks((0, 1), *args)
+    pool = getattr(_threads, "pool", None)
+    if pool is None or pool._max_workers != threads - 1:
+        if pool is not None:
+            pool.shutdown()
+        pool = _threads.pool = ThreadPoolExecutor(threads - 1, "regen-suspension-kernel")
+    others = [pool.submit(advance_chunks, (t, threads), *args) for t in range(1, threads)]
+    worst = advance_chunks((0, threads), *args)
+    return max([worst, *(future.result() for future in others)])
+
+
 #: From this many cars on, the batch is advanced on all cores.
 PARALLEL_MIN_CARS = 16
 
@@ -927,6 +961,7 @@ __all__ = [
     "OSCILLATION_STEP",
     "PARALLEL_MIN_CARS",
     "RK_METHODS",
+    "advance_chunks",
     "advance_one_car",
     "advance_parallel",
     "advance_serial",

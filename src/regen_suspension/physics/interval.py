@@ -50,7 +50,7 @@ def interval_one_car(f, i, road, command):
     if t_end > clock[C_ROAD_LIMIT] * (1 + ROAD_LIMIT_TOLERANCE):
         return OFF_ROAD
     code = advance_one_car(
-        view2(f, i, Y), view2(f, i, VEH), setup[N_KIND], view1(f, i, AP), road,
+        (0, 1), view2(f, i, Y), view2(f, i, VEH), setup[N_KIND], view1(f, i, AP), road,
         clock[C_SPACING], view1(f, i, DISTANCE0), view1(f, i, SPEED), view1(f, i, CAR_TIME),
         clock[C_STEP], view1(f, i, RK_A), view1(f, i, RK_B), view1(f, i, RK_C),
         view3(f, i, WK_BLOCKS), view1(f, i, WK_B), view1(f, i, WK_C), clock[C_WK_D],
