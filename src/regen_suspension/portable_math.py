@@ -473,20 +473,41 @@ def pow_positive(x, y):
 _NUMBER = (types.Float, types.Integer)
 
 
-def _overload_scalar(public, compiled):
-    body = _SOURCES[compiled]  # inlined into the caller, its own callees inlined in turn
+#: the functions inlined where compiled code calls them: tanh and acos sit in the kernel's
+#: vectorized passes (a call would keep the pass from vectorizing); the others are called, as
+#: one compiled function each (inlined at every call site, they took seconds of a cold
+#: start's compilation, docs/performance.md). Either way the arithmetic is the same.
+INLINED = ("tanh", "acos")
 
-    @overload(public, inline="always")
+
+def _body(compiled, inline: bool):
+    """What an overload returns: the twin's Python source, inlined into the caller, or a
+    function that calls the twin compiled once (its own callees inlined into it)."""
+    source = _SOURCES[compiled]
+    if inline:
+        return source
+    copy = python_types.FunctionType(source.__code__, source.__globals__, source.__name__)
+    copy.__qualname__ = source.__qualname__.replace("compiled_", "called_")
+    called = numba.njit(**_JIT)(copy)
+    if source.__code__.co_argcount == 1:
+        return lambda x: called(x)
+    return lambda x, y: called(x, y)
+
+
+def _overload_scalar(public, compiled, inline: bool):
+    body = _body(compiled, inline)
+
+    @overload(public, inline="always" if inline else "never")
     def _unary(x):
         if isinstance(x, _NUMBER):
             return body
         return None
 
 
-def _overload_binary(public, compiled):
-    body = _SOURCES[compiled]
+def _overload_binary(public, compiled, inline: bool):
+    body = _body(compiled, inline)
 
-    @overload(public, inline="always")
+    @overload(public, inline="always" if inline else "never")
     def _binary(x, y):
         if isinstance(x, _NUMBER) and isinstance(y, _NUMBER):
             return body
@@ -494,8 +515,8 @@ def _overload_binary(public, compiled):
 
 
 for _name in _UNARY:
-    _overload_scalar(globals()[_name], _COMPILED[_name])
-_overload_binary(pow_positive, pow_positive_c)
+    _overload_scalar(globals()[_name], _COMPILED[_name], _name in INLINED)
+_overload_binary(pow_positive, pow_positive_c, False)
 
 _sincos_scalar = sincos
 
@@ -507,7 +528,7 @@ def sincos(x):
     return sin(x), cos(x)
 
 
-_overload_scalar(sincos, sincos_c)
+_overload_scalar(sincos, sincos_c, False)
 
 #: the pure-Python scalar cores, for tests that compare them with the compiled twins
 SCALAR_CORES = {**_SCALARS, "pow_positive": _pow_scalar, "sincos": _sincos_scalar}
