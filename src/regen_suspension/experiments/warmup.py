@@ -1,12 +1,12 @@
 """The first run's compilation, said as it happens: numba compiles the kernels a study needs the
-first time they run on a machine (then loads them from its cache), which would otherwise
-show as a frozen progress bar and an ETA built from it.
+first time they run on a machine (then loads them from its cache), which would otherwise show
+as a frozen progress bar and an ETA built from it.
 
-:func:`warm_up` runs one short unit of each kind of law a study holds (same cells, seeds and
-batch sizes, so the same kernels: the serial and the parallel ones), and :func:`compiling`
-shows "compiling kernels (first run only)" with the time elapsed while numba compiles,
-nothing when everything comes from the cache.
-"""
+:func:`warm_up` runs one short unit of each kind of law a study holds on one car (what numba
+compiles depends on the law and the plant, not on the batch: a batch of any size runs the same
+kernel, on one thread or several), and :func:`compiling` shows "compiling kernels (first run
+only)" with the time elapsed while numba compiles, nothing when everything comes from the
+cache."""
 
 from __future__ import annotations
 
@@ -33,9 +33,12 @@ def representative_units(spec: BenchmarkSpec) -> list[Unit]:
 
 
 def warm_up(spec: BenchmarkSpec) -> None:
-    """Run each representative unit for one second of its cells (compiling what the study
-    will run, at the study's batch size); the rows are discarded."""
-    short = spec.model_copy(update={"duration_s": 1.0, "warmup_s": 0.0})
+    """Run each representative unit for one second of one car (the study's first cell and
+    seed), compiling what the study will run; the rows are discarded."""
+    short = spec.model_copy(update={
+        "duration_s": 1.0, "warmup_s": 0.0, "road_classes": spec.road_classes[:1],
+        "speeds_m_s": spec.speeds_m_s[:1], "seeds": spec.seeds[:1], "perturbation": None,
+        "trace": None})  # fmt: skip
     for unit in representative_units(short):
         run_unit(short, unit)
 
