@@ -56,13 +56,25 @@ R_STATS = R_VEH + N_VEHICLE  # the running statistics (N_STATS rows, layout S_*)
 R_AW = R_STATS + N_STATS  # the W_k-weighted body acceleration of the physics sample
 R_WK = R_AW + 1  # the W_k filter's state (2 WK_PAIRS rows)
 R_WKOLD = R_WK + 2 * WK_PAIRS  # before the sample (kept by the cars that do not run)
-R_TMP = R_WKOLD + 2 * WK_PAIRS  # the right-hand side's temporaries
+# a car's sub-steps (_substep_cars): their size h (s), the car's clock at the sub-step's
+# start (s), the step's time elapsed (s), the armature's decay at the start (1/s), and the
+# wheel's quadratures at the start (restored when the sub-step is redone)
+R_HSUB = R_WKOLD + 2 * WK_PAIRS
+R_TSUB = R_HSUB + 1
+R_ELAPSED = R_TSUB + 1
+R_DECAYSUB = R_ELAPSED + 1
+R_WSUB = R_DECAYSUB + 1  # 2 rows
+R_TMP = R_WSUB + 2  # the right-hand side's temporaries
 N_ROWS = R_TMP + N_TEMPORARIES
 
 # integer rows: running, running without sub-steps, status code, sub-steps, the force laws'
-# branches at the (sub-)step's start, the stage-0 code, steps completed
+# branches at the (sub-)step's start, the stage-0 code, steps completed; and a car's
+# sub-steps (_substep_cars): still taking them, sub-steps left, this one the last, it is
+# redone finer, the first, a next one starts (its stage 0 due), the code at its start, the
+# state stayed finite
 I_RUN, I_FAST, I_CODE, I_FINE, I_BRANCHES, I_CODE_START, I_DONE = range(7)
-N_IROWS = 7
+I_ACTIVE, I_LEFT, I_LAST, I_REDO, I_FIRST_SUB, I_NEXT, I_CODE_SUB, I_FINITE = range(7, 15)
+N_IROWS = 15
 
 
 @numba.njit(inline="always", cache=True, error_model="numpy")

@@ -33,12 +33,20 @@ from ..metrics.iso2631 import WK_PAIRS, filter_step
 from ._jit import JIT, borrowed, compiled_variant
 from .absorber import A_IND, RSA_KIND
 from .chunk import (
+    I_ACTIVE,
     I_BRANCHES,
     I_CODE,
     I_CODE_START,
+    I_CODE_SUB,
     I_DONE,
     I_FAST,
     I_FINE,
+    I_FINITE,
+    I_FIRST_SUB,
+    I_LAST,
+    I_LEFT,
+    I_NEXT,
+    I_REDO,
     I_RUN,
     N_IROWS,
     N_ROWS,
@@ -49,10 +57,13 @@ from .chunk import (
     R_AW,
     R_CMD,
     R_COMP0,
+    R_DECAYSUB,
     R_DY,
+    R_ELAPSED,
     R_ETD,
     R_HARV0,
     R_HIST,
+    R_HSUB,
     R_IOLD,
     R_K0,
     R_KI,
@@ -62,11 +73,13 @@ from .chunk import (
     R_STATS,
     R_TMP,
     R_TOTAL,
+    R_TSUB,
     R_VEH,
     R_WHEEL,
     R_WK,
     R_WKOLD,
     R_WSTART,
+    R_WSUB,
     R_Y,
     R_YST,
     R_YSTART,
@@ -184,6 +197,11 @@ CHUNK = STRIDE
 SMALL_CHUNK = 8
 SMALL_BATCH = 64
 LARGE_BATCH = 256
+
+#: the cars that take sub-steps go in lock-step over the slots from the first to the last still
+#: stepping while they are at least 1/LOCKSTEP_FILL of those slots (a pass over the slots then
+#: costs less than their one-car calls), else each alone
+LOCKSTEP_FILL = 4
 
 _JIT = JIT
 _ONE_CAR = False  # advance_one_car's constant
@@ -497,8 +515,9 @@ def _etd_final(w, c, i_n):
 
 
 @numba.njit(inline="always", **_JIT)
-def _combine_rows(w, iw, mask_row, h, lo, hi):
-    """A step of h (s) completed from the stage sums, for the slots set in ``iw[mask_row]``
+def _combine_rows(w, iw, mask_row, h, h_row, lo, hi):
+    """A step of h (s; with ``h_row`` >= 0, each slot's own from that row) completed from the
+    stage sums, for the slots set in ``iw[mask_row]``
     (every slot with ``mask_row`` < 0; the others' states unchanged): the current before it
     in row R_IOLD, the updated state's sum in R_TOTAL (a NaN or infinity anywhere makes it
     non-finite: one test, not 19), for :func:`_combine_finish`."""
@@ -508,7 +527,7 @@ def _combine_rows(w, iw, mask_row, h, lo, hi):
     for j in range(N_STATE):
         for c in range(np.uint64(lo), np.uint64(hi)):
             old = w[R_Y + j, c]
-            new = old + h * w[R_ACC + j, c]
+            new = old + (w[h_row, c] if h_row >= 0 else h) * w[R_ACC + j, c]
             w[R_Y + j, c] = new if mask_row < 0 or iw[mask_row, c] != 0 else old
             w[R_TOTAL, c] += new
 
@@ -578,13 +597,14 @@ def _advance_chunks(chunks, y, veh, kind, ap, road, spacing, distance0, speed, t
     first, stride) by ``n_sub`` physics steps; returns their worst status code. A chunk's
     quantities are rows over its cars (:mod:`.chunk`), and each stage is evaluated pass by
     pass over all its cars (those that take sub-steps or failed too: what they compute there
-    is discarded), so that the processor overlaps their arithmetic and vectorizes it; a car
-    that needs sub-steps then takes them alone. Every car's arithmetic is the same, in the
-    same order, whatever its chunk, its neighbours or the thread (:func:`advance_parallel`
-    runs the strides on threads: interleaved, as a batch sorted by road class puts its rough
-    roads, which take the most sub-steps, at one end). ``work`` and ``iwork``
-    (:func:`work_arrays`) are the chunks' work arrays, allocated once per batch: allocating
-    them per call cost page faults and, for one car, a tenth of the call."""
+    is discarded), so that the processor overlaps their arithmetic and vectorizes it; the cars
+    that need sub-steps then take them in lock-step (:func:`_substep_cars`). Every car's
+    arithmetic is the same, in the same order, whatever its chunk, its neighbours or the
+    thread (:func:`advance_parallel` runs the strides on threads: interleaved, as a batch
+    sorted by road class puts its rough roads, which take the most sub-steps, at one end).
+    ``work`` and ``iwork`` (:func:`work_arrays`) are the chunks' work arrays, allocated once
+    per batch: allocating them per call cost page faults and, for one car, a tenth of the
+    call."""
     # the caller holds the arguments' memory for the call: their aliases need no reference
     # counts (_jit.borrowed); not the trace's, which a compiled caller may pass as a temporary
     y, veh, ap, road = borrowed(y), borrowed(veh), borrowed(ap), borrowed(road)
@@ -693,14 +713,18 @@ def _advance_chunks(chunks, y, veh, kind, ap, road, spacing, distance0, speed, t
                     iw[I_CODE, c] = max(iw[I_CODE, c], int(w[R_TMP + T_STATUS, c]))
                     _wheel_add(w, c, rk_b[st], w[R_AUXD + X_FT, c], w[R_YST + VU, c])
             if fast > 0:
-                _combine_rows(w, iw, I_FAST, h, 0, count)
+                _combine_rows(w, iw, I_FAST, h, -1, 0, count)
+            n_fine = 0
             for c in range(count):
                 i = first + c
+                iw[I_ACTIVE, c] = 0
                 if iw[I_RUN, c] == 0:
                     continue
                 iw[I_FAST, c] = 0
+                iw[I_FINITE, c] = 1
                 if iw[I_FINE, c] == 1:
                     finite = _combine_finish(w, c, w[R_IOLD, c], w[R_TOTAL, c], ap)
+                    iw[I_FINITE, c] = 1 if finite else 0
                     z_road, zd_road = w[R_ROAD, c], w[R_ROAD + 1, c]
                     compression_end = veh[i, V_DELTA0] + z_road - w[R_Y + ZU, c]
                     _book_road_work(w, c, R_YSTART, veh, i, h, w[R_COMP0, c], compression_end)
@@ -715,10 +739,17 @@ def _advance_chunks(chunks, y, veh, kind, ap, road, spacing, distance0, speed, t
                             etd_coefficients(w[R_AUX + X_DECAY, c], h / KINK_SUBSTEPS,
                                              w[R_ETD:], c)  # fmt: skip
                 if iw[I_FINE, c] != 1:
-                    finite = _substep_car(w, iw, c, i, step, h, veh, kind, ap, road, spacing,
-                                          distance0, speed, t0, rk_a, rk_b, rk_c, inductive,
-                                          kinked)  # fmt: skip
-                if not finite:
+                    iw[I_ACTIVE, c] = 1
+                    n_fine += 1
+            if n_fine > 0:
+                _substep_cars(w, iw, count, first, step, h, veh, kind, ap, road, spacing,
+                              distance0, speed, t0, rk_a, rk_b, rk_c, inductive,
+                              kinked)  # fmt: skip
+            for c in range(count):
+                i = first + c
+                if iw[I_RUN, c] == 0:
+                    continue
+                if iw[I_FINITE, c] == 0:
                     iw[I_CODE, c] = FAILURE_NONFINITE
                 if iw[I_CODE, c] != 0:  # keep the last valid state; stop this car here
                     status[i] = iw[I_CODE, c]
@@ -759,80 +790,145 @@ def _advance_chunks(chunks, y, veh, kind, ap, road, spacing, distance0, speed, t
 
 
 @numba.njit(**_JIT)
-def _substep_car(w, iw, c, i, step, h, veh, kind, ap, road, spacing, distance0, speed, t0,
-                 rk_a, rk_b, rk_c, inductive, kinked):  # fmt: skip
-    """Car i's (slot c's) physics step in ``iw[I_FINE, c]`` sub-steps from its stage 0, each
-    sized from its own start; a kink crossed unforeseen redoes the sub-step finer. Returns
-    whether the state stayed finite. The chunk's passes ran over this car too: its wheel
-    quadratures and status code start again from stage 0's."""
-    stages = rk_b.shape[0]
-    w[R_WHEEL, c], w[R_WHEEL + 1, c] = w[R_WSTART, c], w[R_WSTART + 1, c]
-    iw[I_CODE, c] = iw[I_CODE_START, c]
-    finite = True
-    elapsed = 0.0
-    n_left = iw[I_FINE, c]
-    first_sub = True
-    redo = False
-    decay_sub = w[R_AUX + X_DECAY, c]  # the armature's decay at the sub-step's start
-    slot = np.uint64(c)
+def _substep_cars(w, iw, count, first, step, h, veh, kind, ap, road, spacing, distance0, speed,
+                  t0, rk_a, rk_b, rk_c, inductive, kinked):  # fmt: skip
+    """The physics step of the chunk's cars set in ``iw[I_ACTIVE]``, each in ``iw[I_FINE, c]``
+    sub-steps from its stage 0, each sub-step sized from its own start; a kink crossed
+    unforeseen redoes the sub-step finer. Row I_FINITE says whether a car's state stayed
+    finite. The cars take their sub-steps in lock-step (:func:`_substep_slots`) over the slots
+    from the first to the last car still stepping while they are at least 1/LOCKSTEP_FILL of
+    them, else each alone; a car's bits are the same either way. The chunk's passes ran over
+    these cars too: their wheel quadratures and status codes start again from stage 0's."""
+    for c in range(count):
+        if iw[I_ACTIVE, c] != 0:
+            w[R_WHEEL, c], w[R_WHEEL + 1, c] = w[R_WSTART, c], w[R_WSTART + 1, c]
+            iw[I_CODE, c] = iw[I_CODE_START, c]
+            iw[I_FINITE, c] = 1
+            w[R_ELAPSED, c] = 0.0
+            iw[I_LEFT, c] = iw[I_FINE, c]
+            iw[I_FIRST_SUB, c] = 1
+            iw[I_REDO, c] = 0
+            w[R_DECAYSUB, c] = w[R_AUX + X_DECAY, c]  # the armature's decay at the start
     while True:
+        n_active, lo, hi = 0, count, 0
+        for c in range(count):
+            if iw[I_ACTIVE, c] != 0:
+                n_active += 1
+                lo = min(lo, c)
+                hi = c + 1
+        if n_active == 0:
+            return
+        if n_active * LOCKSTEP_FILL >= hi - lo:
+            _substep_slots(w, iw, lo, hi, first, step, h, veh, kind, ap, road, spacing,
+                           distance0, speed, t0, rk_a, rk_b, rk_c, inductive, kinked)  # fmt: skip
+        else:
+            for c in range(lo, hi):
+                if iw[I_ACTIVE, c] != 0:
+                    _substep_slots(w, iw, c, c + 1, first, step, h, veh, kind, ap, road,
+                                   spacing, distance0, speed, t0, rk_a, rk_b, rk_c, inductive,
+                                   kinked)  # fmt: skip
+
+
+@numba.njit(**_JIT)
+def _substep_slots(w, iw, lo, hi, first, step, h, veh, kind, ap, road, spacing, distance0,
+                   speed, t0, rk_a, rk_b, rk_c, inductive, kinked):  # fmt: skip
+    """One sub-step (:func:`_substep_cars`) of each car of slots lo..hi-1 set in
+    ``iw[I_ACTIVE]``, every stage a pass over the slots (each car with its own sub-step size,
+    the others' results discarded); a car that took its last leaves I_ACTIVE."""
+    stages = rk_b.shape[0]
+    lo_u, hi_u = np.uint64(lo), np.uint64(hi)
+    for c in range(lo, hi):
+        if iw[I_ACTIVE, c] == 0:
+            continue
+        elapsed, n_left = w[R_ELAPSED, c], iw[I_LEFT, c]
         h_fine = max((h - elapsed) / n_left, h / MAX_SUBSTEPS)
         last = n_left == 1 or h_fine >= h - elapsed
         if last:
             h_fine = h - elapsed
-        if inductive and (redo or not first_sub):
-            etd_coefficients(decay_sub, h_fine, w[R_ETD:], c)
-        redo = False
-        _start_sums_rows(w, rk_b[0], c, c + 1)
-        _copy_rows(w, R_YSUB, R_Y, N_STATE, c, c + 1)
-        wheel_sub0, wheel_sub1, code_sub = w[R_WHEEL, c], w[R_WHEEL + 1, c], iw[I_CODE, c]
-        t_start = t0[i] + step * h + elapsed
-        for st in range(1, stages):
-            _stage_state(w, slot, st, h_fine, rk_a)
-            _stage_road(w, c, i, st, h_fine, t_start, road, spacing, distance0, speed, rk_c)
-            rhs_slots(w, c, c + 1, kind, ap)
-            _add_stage(w, slot, st, rk_b[st])
-            iw[I_CODE, c] = max(iw[I_CODE, c], int(w[R_TMP + T_STATUS, c]))
-            _wheel_add(w, c, rk_b[st], w[R_AUXD + X_FT, c], w[R_YST + VU, c])
-        _combine_rows(w, iw, -1, h_fine, c, c + 1)
+        iw[I_LAST, c] = 1 if last else 0
+        w[R_HSUB, c] = h_fine
+        if inductive and (iw[I_REDO, c] != 0 or iw[I_FIRST_SUB, c] == 0):
+            etd_coefficients(w[R_DECAYSUB, c], h_fine, w[R_ETD:], c)
+        iw[I_REDO, c] = 0
+        w[R_WSUB, c], w[R_WSUB + 1, c] = w[R_WHEEL, c], w[R_WHEEL + 1, c]
+        iw[I_CODE_SUB, c] = iw[I_CODE, c]
+        w[R_TSUB, c] = t0[first + c] + step * h + elapsed
+    _start_sums_rows(w, rk_b[0], lo, hi)
+    _copy_rows(w, R_YSUB, R_Y, N_STATE, lo, hi)
+    for st in range(1, stages):
+        for c in range(lo_u, hi_u):
+            _stage_state(w, c, st, w[R_HSUB, c], rk_a)
+        for c in range(lo, hi):
+            if iw[I_ACTIVE, c] != 0:
+                _stage_road(w, c, first + c, st, w[R_HSUB, c], w[R_TSUB, c], road, spacing,
+                            distance0, speed, rk_c)  # fmt: skip
+        rhs_slots(w, lo, hi, kind, ap)
+        for c in range(lo_u, hi_u):
+            _add_stage(w, c, st, rk_b[st])
+        for c in range(lo, hi):
+            if iw[I_ACTIVE, c] != 0:
+                iw[I_CODE, c] = max(iw[I_CODE, c], int(w[R_TMP + T_STATUS, c]))
+                _wheel_add(w, c, rk_b[st], w[R_AUXD + X_FT, c], w[R_YST + VU, c])
+    _combine_rows(w, iw, I_ACTIVE, h, R_HSUB, lo, hi)
+    going_on = 0
+    for c in range(lo, hi):
+        iw[I_NEXT, c] = 0
+        if iw[I_ACTIVE, c] == 0:
+            continue
+        i = first + c
+        h_fine = w[R_HSUB, c]
         ok = _combine_finish(w, c, w[R_IOLD, c], w[R_TOTAL, c], ap)
         compression_end = veh[i, V_DELTA0] + w[R_ROAD, c] - w[R_Y + ZU, c]
         _book_road_work(w, c, R_YSUB, veh, i, h_fine, w[R_COMP0, c], compression_end)
         w[R_STATS + S_FINE_STEPS, c] += 1
+        z_road, zd_road = w[R_ROAD, c], w[R_ROAD + 1, c]
         if (
             ok
             and h_fine * KINK_SUBSTEPS > h * (1.0 + 1e-9)
-            and iw[I_BRANCHES, c] != _branches(veh, i, kinked, w, c, w[R_ROAD, c], w[R_ROAD + 1, c])
+            and iw[I_BRANCHES, c] != _branches(veh, i, kinked, w, c, z_road, zd_road)
         ):
             # a kink crossed unforeseen: redo this sub-step, finer
             for j in range(N_STATE):
                 w[R_Y + j, c] = w[R_YSUB + j, c]
-            w[R_WHEEL, c], w[R_WHEEL + 1, c], iw[I_CODE, c] = wheel_sub0, wheel_sub1, code_sub
-            n_left = math.ceil(KINK_SUBSTEPS * (h - elapsed) / h - 1e-9)
-            redo = True
+            w[R_WHEEL, c], w[R_WHEEL + 1, c] = w[R_WSUB, c], w[R_WSUB + 1, c]
+            iw[I_CODE, c] = iw[I_CODE_SUB, c]
+            iw[I_LEFT, c] = math.ceil(KINK_SUBSTEPS * (h - w[R_ELAPSED, c]) / h - 1e-9)
+            iw[I_REDO, c] = 1
             continue
-        finite = ok and finite
-        if last:
-            break
-        elapsed += h_fine
-        first_sub = False
-        _stage_zero_rows(w, c, c + 1)
-        _stage_zero_road(w, c, i, h, t_start + h_fine, road, spacing, distance0, speed, rk_c)
-        rhs_slots(w, c, c + 1, kind, ap)
-        _copy_rows(w, R_K0, R_DY, N_STATE, c, c + 1)
-        z_road, zd_road = w[R_ROAD, c], w[R_ROAD + 1, c]
-        w[R_COMP0, c] = veh[i, V_DELTA0] + z_road - w[R_Y + ZU, c]
-        _wheel_start(w, c, rk_b[0], w[R_AUXD + X_FT, c], w[R_Y + VU, c])
-        iw[I_BRANCHES, c] = _branches(veh, i, kinked, w, c, z_road, zd_road)
-        decay_sub = w[R_AUXD + X_DECAY, c]
-        iw[I_CODE, c] = max(iw[I_CODE, c], int(w[R_TMP + T_STATUS, c]))
-        depth = _solid_depth(veh[i, V_BUMP], veh[i, V_REBOUND], veh[i, V_SOLID],
-                             w[R_AUXD + X_S, c])  # fmt: skip
-        w[R_STATS + S_SOLID_MAX, c] = max(w[R_STATS + S_SOLID_MAX, c], depth)
-        n_left = _substeps(veh, i, kinked, w, c, np.int64(R_AUXD), z_road, zd_road, h - elapsed,
-                           w[R_RATE, c])  # fmt: skip
-    w[R_STATS + S_FINE_STEPS, c] -= 1  # count the sub-steps beyond one
-    return finite
+        iw[I_FINITE, c] = 1 if ok and iw[I_FINITE, c] != 0 else 0
+        if iw[I_LAST, c] != 0:
+            iw[I_ACTIVE, c] = 0
+            w[R_STATS + S_FINE_STEPS, c] -= 1  # count the sub-steps beyond one
+            continue
+        w[R_ELAPSED, c] += h_fine
+        iw[I_FIRST_SUB, c] = 0
+        iw[I_NEXT, c] = 1
+        going_on += 1
+    if going_on > 0:  # the next sub-steps' stage 0
+        _stage_zero_rows(w, lo, hi)
+        for c in range(lo, hi):
+            if iw[I_NEXT, c] != 0:
+                _stage_zero_road(w, c, first + c, h, w[R_TSUB, c] + w[R_HSUB, c], road,
+                                 spacing, distance0, speed, rk_c)  # fmt: skip
+        rhs_slots(w, lo, hi, kind, ap)
+        for j in range(N_STATE):  # (a car that redoes its sub-step keeps its stage 0)
+            for c in range(lo_u, hi_u):
+                w[R_K0 + j, c] = w[R_DY + j, c] if iw[I_NEXT, c] != 0 else w[R_K0 + j, c]
+        for c in range(lo, hi):
+            if iw[I_NEXT, c] == 0:
+                continue
+            i = first + c
+            z_road, zd_road = w[R_ROAD, c], w[R_ROAD + 1, c]
+            w[R_COMP0, c] = veh[i, V_DELTA0] + z_road - w[R_Y + ZU, c]
+            _wheel_start(w, c, rk_b[0], w[R_AUXD + X_FT, c], w[R_Y + VU, c])
+            iw[I_BRANCHES, c] = _branches(veh, i, kinked, w, c, z_road, zd_road)
+            w[R_DECAYSUB, c] = w[R_AUXD + X_DECAY, c]
+            iw[I_CODE, c] = max(iw[I_CODE, c], int(w[R_TMP + T_STATUS, c]))
+            depth = _solid_depth(veh[i, V_BUMP], veh[i, V_REBOUND], veh[i, V_SOLID],
+                                 w[R_AUXD + X_S, c])  # fmt: skip
+            w[R_STATS + S_SOLID_MAX, c] = max(w[R_STATS + S_SOLID_MAX, c], depth)
+            iw[I_LEFT, c] = _substeps(veh, i, kinked, w, c, np.int64(R_AUXD), z_road,
+                                      zd_road, h - w[R_ELAPSED, c], w[R_RATE, c])  # fmt: skip
 
 
 @numba.njit(inline="always", **_JIT)
