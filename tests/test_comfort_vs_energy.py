@@ -27,8 +27,9 @@ def summary() -> pd.DataFrame:
 def test_the_outputs_are_those_of_the_spec():
     spec = B.load_spec(STUDY / "experiment.yaml")
     for name in R.OUTPUTS:
-        assert (STUDY / name).is_file() or (name == "perturbation.csv"
-                                            and spec.perturbation is None), name
+        assert (STUDY / name).is_file() or (
+            name == "perturbation.csv" and spec.perturbation is None
+        ), name
     meta = json.loads((STUDY / "provenance.json").read_text())
     recorded = {k: v for k, v in meta["config"].items() if k in B.BenchmarkSpec.model_fields}
     assert B.BenchmarkSpec.model_validate(recorded) == spec

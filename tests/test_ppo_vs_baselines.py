@@ -32,7 +32,8 @@ def test_the_outputs_are_those_of_the_spec_and_the_shipped_policies(folder):
     traced = spec.trace is not None
     for name in (*R.OUTPUTS, "report.md", "report.json"):
         optional = (name == "traces.png" and not traced) or (
-            name == "perturbation.csv" and spec.perturbation is None)
+            name == "perturbation.csv" and spec.perturbation is None
+        )
         assert (folder / name).is_file() or optional, name
     meta = json.loads((folder / "provenance.json").read_text())
     recorded = {k: v for k, v in meta["config"].items() if k in B.BenchmarkSpec.model_fields}
