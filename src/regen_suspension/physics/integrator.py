@@ -835,6 +835,7 @@ def _substep_slots(w, iw, lo, hi, first, step, h, veh, kind, ap, road, spacing, 
     """One sub-step (:func:`_substep_cars`) of each car of slots lo..hi-1 set in
     ``iw[I_ACTIVE]``, every stage a pass over the slots (each car with its own sub-step size,
     the others' results discarded); a car that took its last leaves I_ACTIVE."""
+    w, iw = rows(w), int_rows(iw)  # constant row strides, so that the passes vectorize
     stages = rk_b.shape[0]
     lo_u, hi_u = np.uint64(lo), np.uint64(hi)
     for c in range(lo, hi):
