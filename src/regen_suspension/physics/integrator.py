@@ -810,7 +810,7 @@ def _substep_cars(w, iw, count, first, step, h, veh, kind, ap, road, spacing, di
             iw[I_REDO, c] = 0
             w[R_DECAYSUB, c] = w[R_AUX + X_DECAY, c]  # the armature's decay at the start
     while True:
-        n_active, lo, hi = 0, count, 0
+        n_active, lo, hi = 0, count, np.int64(0)  # (a literal 0 would type hi Literal[int])
         for c in range(count):
             if iw[I_ACTIVE, c] != 0:
                 n_active += 1
