@@ -1036,8 +1036,11 @@ def advance_parallel(*args):
     return max([worst, *(future.result() for future in others)])
 
 
-#: From this many cars on, the batch is advanced on all cores.
-PARALLEL_MIN_CARS = 16
+#: From this much work a call on, counted in cars (a car on a top mount, two sub-steps every
+#: physics step, counts twice), the batch is advanced on all cores: below it, handing a stride
+#: to a thread costs more than it saves (2 cores, 10 physics steps a call, both ways in one
+#: run: the legacy RSA at 16 cars 0.77x serial's, at 32 1.16x; v1 on its mount at 16 1.22x).
+PARALLEL_MIN_CARS = 32
 
 
 @numba.njit(**_JIT)

@@ -98,7 +98,7 @@ from .layout import (  # noqa: F401  (re-exported: the layout is part of this mo
 )
 from .limits import MAX_ROAD_BATCH_BYTES, check_speed, check_time_steps
 from .packing import IncompatibleStateError, Pack
-from .quarter_car import Installation, QuarterCar, car_kernel_parameters
+from .quarter_car import V_KM, Installation, QuarterCar, car_kernel_parameters
 from .road import RoadProfile, blend_in, road_elevations
 
 
@@ -657,7 +657,8 @@ class QuarterCarSimulator:
             no_trace=self._no_trace, status=self.status, iwork=iwork, setup=setup,
         )  # fmt: skip
         self._pack = Pack([(k, arrays[k]) for k in FLOATS], [(k, arrays[k]) for k in INTS])
-        self._advance = advance_parallel if self.n_cars >= PARALLEL_MIN_CARS else advance_serial
+        work = self.n_cars * (2 if np.any(self.veh[:, V_KM] > 0.0) else 1)  # PARALLEL_MIN_CARS
+        self._advance = advance_parallel if work >= PARALLEL_MIN_CARS else advance_serial
         self._take_views()
 
     def _take_views(self) -> None:
