@@ -877,12 +877,11 @@ def _substep_slots(w, iw, lo, hi, first, step, h, veh, kind, ap, road, spacing, 
         if iw[I_ACTIVE, c] == 0:
             continue
         i = first + c
-        h_fine = w[R_HSUB, c]
+        h_fine, z_road, zd_road = w[R_HSUB, c], w[R_ROAD, c], w[R_ROAD + 1, c]
         ok = _combine_finish(w, c, w[R_IOLD, c], w[R_TOTAL, c], ap)
-        compression_end = veh[i, V_DELTA0] + w[R_ROAD, c] - w[R_Y + ZU, c]
+        compression_end = veh[i, V_DELTA0] + z_road - w[R_Y + ZU, c]
         _book_road_work(w, c, R_YSUB, veh, i, h_fine, w[R_COMP0, c], compression_end)
         w[R_STATS + S_FINE_STEPS, c] += 1
-        z_road, zd_road = w[R_ROAD, c], w[R_ROAD + 1, c]
         if (
             ok
             and h_fine * KINK_SUBSTEPS > h * (1.0 + 1e-9)
@@ -1027,10 +1026,11 @@ def advance_parallel(*args):
     if threads == 1:
         return advance_chunks((0, 1), *args)
     pool = getattr(_threads, "pool", None)
-    if pool is None or pool._max_workers != threads - 1:
+    if getattr(_threads, "threads", None) != threads:
         if pool is not None:
             pool.shutdown()
         pool = _threads.pool = ThreadPoolExecutor(threads - 1, "regen-suspension-kernel")
+        _threads.threads = threads
     others = [pool.submit(advance_chunks, (t, threads), *args) for t in range(1, threads)]
     worst = advance_chunks((0, threads), *args)
     return max([worst, *(future.result() for future in others)])
@@ -1041,6 +1041,14 @@ def advance_parallel(*args):
 #: to a thread costs more than it saves (2 cores, 10 physics steps a call, both ways in one
 #: run: the legacy RSA at 16 cars 0.77x serial's, at 32 1.16x; v1 on its mount at 16 1.22x).
 PARALLEL_MIN_CARS = 32
+
+
+def advance_for(veh: np.ndarray):
+    """The driver for a batch of cars with these kernel parameters (rows ``V_*``):
+    :func:`advance_parallel` from PARALLEL_MIN_CARS' work a call on, else
+    :func:`advance_serial`."""
+    work = veh.shape[0] * (2 if np.any(veh[:, V_KM] > 0.0) else 1)
+    return advance_parallel if work >= PARALLEL_MIN_CARS else advance_serial
 
 
 @numba.njit(**_JIT)
@@ -1062,6 +1070,7 @@ __all__ = [
     "PARALLEL_MIN_CARS",
     "RK_METHODS",
     "advance_chunks",
+    "advance_for",
     "advance_one_car",
     "advance_parallel",
     "advance_serial",

@@ -33,10 +33,8 @@ from .integrator import (
     DAMPING_STEP,
     MAX_SUBSTEPS,
     OSCILLATION_STEP,
-    PARALLEL_MIN_CARS,
     RK_METHODS,
-    advance_parallel,
-    advance_serial,
+    advance_for,
     energies,
     stiffest_rate,
     substeps_for,
@@ -98,7 +96,7 @@ from .layout import (  # noqa: F401  (re-exported: the layout is part of this mo
 )
 from .limits import MAX_ROAD_BATCH_BYTES, check_speed, check_time_steps
 from .packing import IncompatibleStateError, Pack
-from .quarter_car import V_KM, Installation, QuarterCar, car_kernel_parameters
+from .quarter_car import Installation, QuarterCar, car_kernel_parameters
 from .road import RoadProfile, blend_in, road_elevations
 
 
@@ -657,8 +655,7 @@ class QuarterCarSimulator:
             no_trace=self._no_trace, status=self.status, iwork=iwork, setup=setup,
         )  # fmt: skip
         self._pack = Pack([(k, arrays[k]) for k in FLOATS], [(k, arrays[k]) for k in INTS])
-        work = self.n_cars * (2 if np.any(self.veh[:, V_KM] > 0.0) else 1)  # PARALLEL_MIN_CARS
-        self._advance = advance_parallel if work >= PARALLEL_MIN_CARS else advance_serial
+        self._advance = advance_for(self.veh)
         self._take_views()
 
     def _take_views(self) -> None:
