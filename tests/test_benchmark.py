@@ -244,3 +244,22 @@ def test_a_saved_units_key_covers_every_module_its_rows_depend_on():
     missing = sorted(str(p.relative_to(package)) for p in loaded - hashed if p.name not in exempt)
     assert not missing, missing
     assert package / "experiments" / "benchmark_report.py" not in hashed
+
+
+def test_a_units_rows_are_its_cars_each_run_alone(tmp_path):
+    """The unit runs its cars seed-major (balanced_order: every chunk of the batch gets a share
+    of every cell) and gives each row back to its class, speed and seed: each equal, to the bit,
+    to that car run alone."""
+    spec = _study(tmp_path / "s", SPEC.replace("road_classes: [C]", "road_classes: [C, E]")
+                  .replace("speeds_m_s: [20]", "speeds_m_s: [10, 20]"))  # fmt: skip
+    roads, speeds, index = B.study_roads(spec)
+    order = B.balanced_order(index)
+    assert [index[k][2] for k in order] == [0, 0, 0, 0, 1, 1, 1, 1]  # seed-major
+    unit = next(u for u in B.units(spec) if u.label == "skyhook")
+    rows = B.run_unit(spec, unit)
+    assert list(zip(rows["road_class"], rows["speed_m_s"], rows["seed"], strict=True)) == index
+    for k in (3, 6):  # (C, 20 m/s, seed 1) and (E, 20 m/s, seed 0)
+        alone = rollout(RSA_PRESETS[spec.rsa_preset](), spec.corner, unit.law, [roads[k]],
+                        speeds[k], spec.duration_s, spec.warmup_s, failures="record")  # fmt: skip
+        for name, values in alone.items():
+            assert np.array_equal(rows[name].iloc[k], values[0], equal_nan=True), name

@@ -355,7 +355,7 @@ def unit_key(spec: BenchmarkSpec, unit: Unit, sources: str) -> str:
     return hashlib.sha256(dumps(record).encode()).hexdigest()[:20]
 
 
-def _roads(spec: BenchmarkSpec) -> tuple[list, np.ndarray, list[tuple[str, float, int]]]:
+def study_roads(spec: BenchmarkSpec) -> tuple[list, np.ndarray, list[tuple[str, float, int]]]:
     """Every cell's roads (class-major, then speed, then seed) with the cars' speeds."""
     roads, speeds, index = [], [], []
     length_s = spec.warmup_s + spec.duration_s + 1.0
@@ -368,22 +368,34 @@ def _roads(spec: BenchmarkSpec) -> tuple[list, np.ndarray, list[tuple[str, float
     return roads, np.array(speeds), index
 
 
+def balanced_order(index: list[tuple[str, float, int]]) -> np.ndarray:
+    """The order in which a unit's cars run: seed-major, so that every chunk of the kernel's
+    batch (and so each of its threads) gets a share of every cell, the rough roads and high
+    speeds that take the most sub-steps spread over them instead of at one end (class-major:
+    the two cores finished their halves of the main study's unit 1.68x faster than one core
+    alone). A car's numbers do not depend on its place in the batch."""
+    return np.array(sorted(range(len(index)), key=lambda k: (index[k][2], index[k][:2])))
+
+
 def run_unit(spec: BenchmarkSpec, unit: Unit):
     """One unit's rows (a DataFrame): one per class, speed and seed; a car that failed has
     NaN metrics and its ``failure_code``."""
     import pandas as pd
 
-    roads, speeds, index = _roads(spec)
+    roads, speeds, index = study_roads(spec)
     if unit.perturbed:
         roads = [RoadProfile(r.spacing_m, np.nextafter(r.elevation_m, np.inf), r.description)
                  for r in roads]  # fmt: skip
+    order = balanced_order(index)
     vehicle = spec.corner
-    window = (roads, speeds, spec.duration_s, spec.warmup_s)
+    window = ([roads[k] for k in order], speeds[order], spec.duration_s, spec.warmup_s)
     if unit.controller in PASSIVE:
         metrics = passive_rollout(unit.law, vehicle, *window, failures="record")
     else:
         metrics = rollout(RSA_PRESETS[spec.rsa_preset](), vehicle, unit.law, *window,
                           failures="record")  # fmt: skip
+    back = np.argsort(order)
+    metrics = {name: np.asarray(values)[back] for name, values in metrics.items()}
     fixed = np.nan if unit.fixed_damping_n_s_per_m is None else unit.fixed_damping_n_s_per_m
     rows = pd.DataFrame(index, columns=["road_class", "speed_m_s", "seed"])
     rows["road_perturbation_ulp"] = int(unit.perturbed)
