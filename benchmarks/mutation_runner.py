@@ -56,9 +56,7 @@ class Mutation:
 _RESTORE = """                    status[i] = iw[I_CODE, c]
                     for j in range(N_STATE):
                         w[R_Y + j, c] = w[R_YSTART + j, c]"""
-_FV_STAGE = (
-    "                    _wheel_add(w, c, rk_b[st], w[R_AUXD + X_FT, c], w[R_YST + VU, c])\n"
-)
+_FV_STAGE = "\n            _wheel_add(w, c, rk_b[st], w[R_AUXD + X_FT, c], w[R_YST + VU, c])\n"
 ABS, QC, DYN, INT, DMP = ("physics/absorber.py", "physics/quarter_car.py", "physics/dynamics.py",
                           "physics/integrator.py", "physics/damper.py")  # fmt: skip
 

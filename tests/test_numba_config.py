@@ -19,3 +19,12 @@ def test_svml_is_kept_off_unless_the_user_says_otherwise():
     probe = "import regen_suspension, numba; print(numba.config.DISABLE_INTEL_SVML)"
     assert _fresh(probe) in ("1", "True")
     assert _fresh(probe, NUMBA_DISABLE_INTEL_SVML="0") in ("0", "False")
+
+
+def test_a_child_process_keeps_the_keyed_cache_folder(tmp_path):
+    """A process started by the package (the first run's helper) inherits NUMBA_CACHE_DIR as
+    the keyed folder and uses it as it is, not a folder keyed inside it."""
+    probe = "import regen_suspension, numba; print(numba.config.CACHE_DIR)"
+    keyed = _fresh(probe, NUMBA_CACHE_DIR=str(tmp_path))
+    assert os.path.dirname(keyed) == str(tmp_path)
+    assert _fresh(probe, NUMBA_CACHE_DIR=keyed) == keyed

@@ -5,9 +5,11 @@ from __future__ import annotations
 
 import numba
 import numpy as np
+import pytest
 
 from regen_suspension.experiments import benchmark as B
 from regen_suspension.experiments.warmup import MESSAGE, compiling, representative_units
+from regen_suspension.physics import precompile
 
 
 def test_a_compilation_is_announced_with_its_time():
@@ -38,3 +40,27 @@ def test_one_unit_of_each_kind_of_law_warms_the_study_up():
                            perturbation={"labels": ["fixed 100"]})  # fmt: skip
     picked = [u.label for u in representative_units(spec)]
     assert picked == ["open circuit", "skyhook", "groundhook", "passive"]
+
+
+def test_the_helpers_placeholders_have_the_kernels_argument_types():
+    """The helper process compiles the sub-step path for placeholder arguments: it is only of
+    use if they have the types the simulator gives the kernel (else the driver compiles it
+    again, and a first run takes the helper's time longer)."""
+    placeholders = [numba.typeof(a) for a in precompile.placeholder_arguments()]
+    assert placeholders == [numba.typeof(a) for a in precompile.simulator_arguments()]
+    with pytest.raises(ValueError, match="half must be one of"):
+        precompile.compile_half("driver")
+
+
+def test_no_helper_starts_where_the_kernel_is_cached(tmp_path):
+    assert not precompile.kernel_cached(tmp_path)
+    nested = tmp_path / "physics_0123"
+    nested.mkdir()
+    (nested / "integrator._advance_chunks-697.py311.nbi").write_bytes(b"")
+    assert precompile.kernel_cached(tmp_path) and precompile.start_helper(tmp_path) is None
+
+
+def test_a_failed_helper_is_a_warning_that_says_why(tmp_path):
+    helper = precompile.start_helper(tmp_path, job="raise SystemExit('no compiler here')")
+    with pytest.warns(RuntimeWarning, match="exited with 1: no compiler here"):
+        helper.finish()

@@ -35,8 +35,10 @@ def source_key() -> str:
 
 
 def configure() -> Path:
-    """Point numba's cache at the folder of the current sources, and keep numba off Intel's
-    SVML (unless the user's ``NUMBA_DISABLE_INTEL_SVML`` says otherwise); returns the folder.
+    """Point numba's cache at the folder of the current sources (a ``NUMBA_CACHE_DIR`` that
+    is that folder already, as a child process inherits it, is kept), and keep numba off
+    Intel's SVML (unless the user's ``NUMBA_DISABLE_INTEL_SVML`` says otherwise); returns the
+    folder.
 
     With SVML the kernel's ``tanh`` pass would be vectorized through SVML's ``tanh`` in its
     vector body and libm's in its remainder, so a car's bits would depend on its place in its
@@ -45,12 +47,14 @@ def configure() -> Path:
     if "numba" not in sys.modules:
         os.environ.setdefault("NUMBA_DISABLE_INTEL_SVML", "1")
     base = os.environ.get("NUMBA_CACHE_DIR")
+    key = source_key()
     if base:
         root = Path(base)
     else:
         cache_home = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
         root = Path(cache_home) / "regen-suspension" / "numba"
-    folder = root / source_key()
+    # a process started by one that configured it inherits the keyed folder: keep it
+    folder = root if root.name == key else root / key
     if "numba" in sys.modules:  # numba read its configuration already
         sys.modules["numba"].config.CACHE_DIR = str(folder)
     else:

@@ -327,6 +327,13 @@ def mlp_forward(x, parameters, shapes, activation, out):
         out[i] = a[0, i]
 
 
+def compile_policy_network() -> None:
+    """Compile :func:`mlp_forward` for the argument types :meth:`ShippedPolicy.act` gives it
+    (a first run's warm-up does it while the kernel compiles in another process)."""
+    net = PortableMlp.of([(np.zeros((1, 1)), np.zeros(1))], "Tanh")
+    mlp_forward(np.zeros((1, 1)), net.parameters, net.shapes, net.activation, np.empty(1))
+
+
 def _env_config(folder: Path, data: Mapping[str, Any]) -> QuarterCarEnvConfig:
     from pydantic import ValidationError
 

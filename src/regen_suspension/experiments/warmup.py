@@ -14,6 +14,7 @@ import threading
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
+from pathlib import Path
 
 from .benchmark import BenchmarkSpec, Unit, run_unit, units
 
@@ -34,11 +35,27 @@ def representative_units(spec: BenchmarkSpec) -> list[Unit]:
 
 def warm_up(spec: BenchmarkSpec) -> None:
     """Run each representative unit for one second of one car (the study's first cell and
-    seed), compiling what the study will run; the rows are discarded."""
+    seed), compiling what the study will run; the rows are discarded. On a first run the
+    batch kernel's two halves compile first, one in a helper process on the other core
+    (:mod:`regen_suspension.physics.precompile`)."""
+    import numba
+
+    from ..agents.policy import compile_policy_network
+    from ..physics.precompile import compile_half, simulator_arguments, start_helper
+
     short = spec.model_copy(update={
         "duration_s": 1.0, "warmup_s": 0.0, "road_classes": spec.road_classes[:1],
         "speeds_m_s": spec.speeds_m_s[:1], "seeds": spec.seeds[:1], "perturbation": None,
         "trace": None})  # fmt: skip
+    helper = start_helper(Path(numba.config.CACHE_DIR))
+    if helper is not None:
+        try:  # meanwhile here: the set-up, the other half, the policies' network
+            compile_half("physics_step", simulator_arguments())
+            compile_policy_network()
+        except BaseException:  # (an interrupt, say) no helper left behind
+            helper.stop()
+            raise
+        helper.finish()
     for unit in representative_units(short):
         run_unit(short, unit)
 

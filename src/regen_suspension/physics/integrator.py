@@ -589,6 +589,116 @@ def _solid_depth(bump, rebound, solid, s):
     return max(-bump - s, s - rebound) - solid
 
 
+@numba.njit(**_JIT)
+def _physics_step(w, iw, count, first, step, h, veh, kind, ap, road, spacing, distance0, speed,
+                  t0, rk_a, rk_b, rk_c, wk_blocks, wk_b, wk_c, wk_d, status, trace, record,
+                  inductive, kinked):  # fmt: skip
+    """Physics step ``step`` of a chunk's running cars (slots 0..count-1 of its work arrays):
+    stage 0 and each car's step-size decision, the stages as passes over the chunk, and the
+    cars that need sub-steps marked in ``iw[I_ACTIVE]``; returns how many they are. Its own
+    function, not inlined into :func:`_advance_chunks`, so that it and the sub-step path
+    (:func:`_substep_cars`) compile independently, each in a process of its own on a first
+    run (:mod:`regen_suspension.experiments.warmup`)."""
+    w, iw = rows(w), int_rows(iw)  # constant row strides, so that the passes vectorize
+    # the caller holds the arguments' memory: their aliases need no reference counts
+    veh, ap, road, distance0 = borrowed(veh), borrowed(ap), borrowed(road), borrowed(distance0)
+    speed, t0, rk_a, rk_b = borrowed(speed), borrowed(t0), borrowed(rk_a), borrowed(rk_b)
+    rk_c, wk_blocks, wk_b = borrowed(rk_c), borrowed(wk_blocks), borrowed(wk_b)
+    wk_c, status = borrowed(wk_c), borrowed(status)
+    stages = rk_b.shape[0]
+    # stage 0 at the step's start: the physics sample, and the step-size decision
+    _copy_rows(w, R_YSTART, R_Y, N_STATE, 0, count)
+    _stage_zero_rows(w, 0, count)
+    for c in range(count):
+        i = first + c
+        iw[I_RUN, c] = 1 if status[i] == 0 else 0  # a failed car stays frozen
+        if iw[I_RUN, c] != 0:
+            _stage_zero_road(w, c, i, h, t0[i] + step * h, road, spacing, distance0,
+                             speed, rk_c)  # fmt: skip
+    # (np.int64: a literal would compile the callee once more, for Literal[int])
+    rhs_slots(w, np.int64(0), count, kind, ap)
+    _copy_rows(w, R_K0, R_DY, N_STATE, 0, count)
+    _start_sums_rows(w, rk_b[0], 0, count)
+    _copy_rows(w, R_AUX, R_AUXD, N_AUX_ALL, 0, count)
+    _one_step_rows(w, kinked, h, count)
+    for c in range(count):
+        i = first + c
+        if iw[I_RUN, c] == 0:
+            continue
+        iw[I_CODE, c] = int(w[R_TMP + T_STATUS, c])
+        z_road, zd_road = w[R_ROAD, c], w[R_ROAD + 1, c]
+        w[R_COMP0, c] = veh[i, V_DELTA0] + z_road - w[R_Y + ZU, c]
+        _wheel_start(w, c, rk_b[0], w[R_AUX + X_FT, c], w[R_Y + VU, c])
+        w[R_WSTART, c], w[R_WSTART + 1, c] = w[R_WHEEL, c], w[R_WHEEL + 1, c]
+        iw[I_CODE_START, c] = iw[I_CODE, c]
+        iw[I_BRANCHES, c] = _branches(veh, i, kinked, w, c, z_road, zd_road)
+        fine = 1
+        if w[R_ONE, c] == 0.0:
+            fine = _substeps(veh, i, kinked, w, c, np.int64(R_AUX), z_road, zd_road, h,
+                             w[R_RATE, c])  # fmt: skip
+        iw[I_FINE, c] = fine
+        iw[I_FAST, c] = 1 if fine == 1 else 0
+        if inductive:
+            etd_coefficients(w[R_AUX + X_DECAY, c], h / fine, w[R_ETD:], c)
+    _weight_rows(w, iw, wk_blocks, wk_b, wk_c, wk_d, count)
+    _accumulate_rows(w, iw, h, count)
+    if record:
+        for c in range(count):
+            if iw[I_RUN, c] != 0:
+                i = first + c
+                _record(trace[i, step], t0[i] + step * h, w, c, w[R_AW, c])
+    # the remaining stages, pass by pass over the chunk (unless every car takes
+    # sub-steps, as on a top mount: what the passes compute for those is discarded)
+    fast = 0
+    for c in range(count):
+        fast += iw[I_FAST, c]
+    for st in range(1, stages if fast > 0 else 1):
+        for c in range(np.uint64(count)):
+            _stage_state(w, c, st, h, rk_a)
+        for c in range(count):
+            if iw[I_FAST, c] != 0:
+                i = first + c
+                _stage_road(w, c, i, st, h, t0[i] + step * h, road, spacing, distance0,
+                            speed, rk_c)  # fmt: skip
+        rhs_slots(w, np.int64(0), count, kind, ap)
+        for c in range(np.uint64(count)):
+            _add_stage(w, c, st, rk_b[st])
+        # (for every car: a car that takes sub-steps starts them from stage 0's)
+        for c in range(np.uint64(count)):
+            iw[I_CODE, c] = max(iw[I_CODE, c], int(w[R_TMP + T_STATUS, c]))
+            _wheel_add(w, c, rk_b[st], w[R_AUXD + X_FT, c], w[R_YST + VU, c])
+    if fast > 0:
+        _combine_rows(w, iw, I_FAST, h, -1, 0, count)
+    n_fine = 0
+    for c in range(count):
+        i = first + c
+        iw[I_ACTIVE, c] = 0
+        if iw[I_RUN, c] == 0:
+            continue
+        iw[I_FAST, c] = 0
+        iw[I_FINITE, c] = 1
+        if iw[I_FINE, c] == 1:
+            finite = _combine_finish(w, c, w[R_IOLD, c], w[R_TOTAL, c], ap)
+            iw[I_FINITE, c] = 1 if finite else 0
+            z_road, zd_road = w[R_ROAD, c], w[R_ROAD + 1, c]
+            compression_end = veh[i, V_DELTA0] + z_road - w[R_Y + ZU, c]
+            _book_road_work(w, c, R_YSTART, veh, i, h, w[R_COMP0, c], compression_end)
+            if finite and iw[I_BRANCHES, c] != _branches(veh, i, kinked, w, c, z_road,
+                                                         zd_road):  # fmt: skip
+                # a kink crossed unforeseen: redo the step in fine sub-steps
+                for j in range(N_STATE):
+                    w[R_Y + j, c] = w[R_YSTART + j, c]
+                iw[I_FINE, c] = KINK_SUBSTEPS
+                w[R_STATS + S_FINE_STEPS, c] += 1
+                if inductive:
+                    etd_coefficients(w[R_AUX + X_DECAY, c], h / KINK_SUBSTEPS,
+                                     w[R_ETD:], c)  # fmt: skip
+        if iw[I_FINE, c] != 1:
+            iw[I_ACTIVE, c] = 1
+            n_fine += 1
+    return n_fine
+
+
 def _advance_chunks(chunks, y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a,
                     rk_b, rk_c, wk_blocks, wk_b, wk_c, wk_d, wk_state, stats, battery,
                     battery_params, status, sensors, work, iwork, command, n_sub, trace,
@@ -618,7 +728,6 @@ def _advance_chunks(chunks, y, veh, kind, ap, road, spacing, distance0, speed, t
     n_cars = y.shape[0]
     width = 1 if _ONE_CAR else chunk_width(n_cars)
     n_chunks = (n_cars + width - 1) // width
-    stages = rk_b.shape[0]
     inductive = kind == RSA_KIND and ap[A_IND] > 0.0
     kinked = reverses_with_kink(kind)
     first_chunk, stride = chunks
@@ -651,96 +760,10 @@ def _advance_chunks(chunks, y, veh, kind, ap, road, spacing, distance0, speed, t
             for st in range(N_STAGES):
                 w[R_HIST + st, c] = 0.0
         for step in range(n_sub):
-            # stage 0 at the step's start: the physics sample, and the step-size decision
-            _copy_rows(w, R_YSTART, R_Y, N_STATE, 0, count)
-            _stage_zero_rows(w, 0, count)
-            for c in range(count):
-                i = first + c
-                iw[I_RUN, c] = 1 if status[i] == 0 else 0  # a failed car stays frozen
-                if iw[I_RUN, c] != 0:
-                    _stage_zero_road(w, c, i, h, t0[i] + step * h, road, spacing, distance0,
-                                     speed, rk_c)  # fmt: skip
-            # (np.int64: a literal would compile the callee once more, for Literal[int])
-            rhs_slots(w, np.int64(0), count, kind, ap)
-            _copy_rows(w, R_K0, R_DY, N_STATE, 0, count)
-            _start_sums_rows(w, rk_b[0], 0, count)
-            _copy_rows(w, R_AUX, R_AUXD, N_AUX_ALL, 0, count)
-            _one_step_rows(w, kinked, h, count)
-            for c in range(count):
-                i = first + c
-                if iw[I_RUN, c] == 0:
-                    continue
-                iw[I_CODE, c] = int(w[R_TMP + T_STATUS, c])
-                z_road, zd_road = w[R_ROAD, c], w[R_ROAD + 1, c]
-                w[R_COMP0, c] = veh[i, V_DELTA0] + z_road - w[R_Y + ZU, c]
-                _wheel_start(w, c, rk_b[0], w[R_AUX + X_FT, c], w[R_Y + VU, c])
-                w[R_WSTART, c], w[R_WSTART + 1, c] = w[R_WHEEL, c], w[R_WHEEL + 1, c]
-                iw[I_CODE_START, c] = iw[I_CODE, c]
-                iw[I_BRANCHES, c] = _branches(veh, i, kinked, w, c, z_road, zd_road)
-                fine = 1
-                if w[R_ONE, c] == 0.0:
-                    fine = _substeps(veh, i, kinked, w, c, np.int64(R_AUX), z_road, zd_road, h,
-                                     w[R_RATE, c])  # fmt: skip
-                iw[I_FINE, c] = fine
-                iw[I_FAST, c] = 1 if fine == 1 else 0
-                if inductive:
-                    etd_coefficients(w[R_AUX + X_DECAY, c], h / fine, w[R_ETD:], c)
-            _weight_rows(w, iw, wk_blocks, wk_b, wk_c, wk_d, count)
-            _accumulate_rows(w, iw, h, count)
-            if record:
-                for c in range(count):
-                    if iw[I_RUN, c] != 0:
-                        i = first + c
-                        _record(trace[i, step], t0[i] + step * h, w, c, w[R_AW, c])
-            # the remaining stages, pass by pass over the chunk (unless every car takes
-            # sub-steps, as on a top mount: what the passes compute for those is discarded)
-            fast = 0
-            for c in range(count):
-                fast += iw[I_FAST, c]
-            for st in range(1, stages if fast > 0 else 1):
-                for c in range(np.uint64(count)):
-                    _stage_state(w, c, st, h, rk_a)
-                for c in range(count):
-                    if iw[I_FAST, c] != 0:
-                        i = first + c
-                        _stage_road(w, c, i, st, h, t0[i] + step * h, road, spacing, distance0,
-                                    speed, rk_c)  # fmt: skip
-                rhs_slots(w, np.int64(0), count, kind, ap)
-                for c in range(np.uint64(count)):
-                    _add_stage(w, c, st, rk_b[st])
-                # (for every car: a car that takes sub-steps starts them from stage 0's)
-                for c in range(np.uint64(count)):
-                    iw[I_CODE, c] = max(iw[I_CODE, c], int(w[R_TMP + T_STATUS, c]))
-                    _wheel_add(w, c, rk_b[st], w[R_AUXD + X_FT, c], w[R_YST + VU, c])
-            if fast > 0:
-                _combine_rows(w, iw, I_FAST, h, -1, 0, count)
-            n_fine = 0
-            for c in range(count):
-                i = first + c
-                iw[I_ACTIVE, c] = 0
-                if iw[I_RUN, c] == 0:
-                    continue
-                iw[I_FAST, c] = 0
-                iw[I_FINITE, c] = 1
-                if iw[I_FINE, c] == 1:
-                    finite = _combine_finish(w, c, w[R_IOLD, c], w[R_TOTAL, c], ap)
-                    iw[I_FINITE, c] = 1 if finite else 0
-                    z_road, zd_road = w[R_ROAD, c], w[R_ROAD + 1, c]
-                    compression_end = veh[i, V_DELTA0] + z_road - w[R_Y + ZU, c]
-                    _book_road_work(w, c, R_YSTART, veh, i, h, w[R_COMP0, c], compression_end)
-                    if finite and iw[I_BRANCHES, c] != _branches(veh, i, kinked, w, c, z_road,
-                                                                 zd_road):  # fmt: skip
-                        # a kink crossed unforeseen: redo the step in fine sub-steps
-                        for j in range(N_STATE):
-                            w[R_Y + j, c] = w[R_YSTART + j, c]
-                        iw[I_FINE, c] = KINK_SUBSTEPS
-                        w[R_STATS + S_FINE_STEPS, c] += 1
-                        if inductive:
-                            etd_coefficients(w[R_AUX + X_DECAY, c], h / KINK_SUBSTEPS,
-                                             w[R_ETD:], c)  # fmt: skip
-                if iw[I_FINE, c] != 1:
-                    iw[I_ACTIVE, c] = 1
-                    n_fine += 1
+            n_fine = _physics_step(w, iw, count, first, step, h, veh, kind, ap, road, spacing,
+                                   distance0, speed, t0, rk_a, rk_b, rk_c, wk_blocks, wk_b,
+                                   wk_c, wk_d, status, trace, record, inductive,
+                                   kinked)  # fmt: skip
             if n_fine > 0:
                 _substep_cars(w, iw, count, first, step, h, veh, kind, ap, road, spacing,
                               distance0, speed, t0, rk_a, rk_b, rk_c, inductive,
@@ -931,6 +954,32 @@ def _substep_slots(w, iw, lo, hi, first, step, h, veh, kind, ap, road, spacing, 
                                       zd_road, h - w[R_ELAPSED, c], w[R_RATE, c])  # fmt: skip
 
 
+def _precompile(chunks, y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a, rk_b,
+                rk_c, wk_blocks, wk_b, wk_c, wk_d, wk_state, stats, battery, battery_params,
+                status, sensors, work, iwork, command, n_sub, trace, record):  # fmt: skip
+    """With :func:`_advance_chunks`' arguments, compile one of the two halves it calls (the
+    constant ``_PART``: 0 :func:`_physics_step`, 1 :func:`_substep_cars`) for the argument
+    types it calls them with, and run nothing (``n_sub`` is never negative). The halves do
+    not call each other, so on a first run each compiles in a process of its own
+    (:mod:`.precompile`), and the driver, compiled after them, finds both done."""
+    if n_sub >= 0:
+        return 0
+    w, iw = rows(work[0]), int_rows(iwork[0])
+    first, count = chunks
+    inductive = kind == RSA_KIND and ap[A_IND] > 0.0
+    kinked = reverses_with_kink(kind)
+    if _PART == 0:
+        return _physics_step(w, iw, count, first, first, h, veh, kind, ap, road, spacing,
+                             distance0, speed, t0, rk_a, rk_b, rk_c, wk_blocks, wk_b, wk_c,
+                             wk_d, status, trace, record, inductive, kinked)  # fmt: skip
+    _substep_cars(w, iw, count, first, first, h, veh, kind, ap, road, spacing, distance0, speed,
+                  t0, rk_a, rk_b, rk_c, inductive, kinked)  # fmt: skip
+    return 0
+
+
+_PART = 0  # _precompile's constant
+
+
 @numba.njit(inline="always", **_JIT)
 def _weight_rows(w, iw, blocks, b, c_out, d, count):
     """The W_k-weighted body acceleration of the physics sample (row R_AW) of the chunk's
@@ -1013,8 +1062,13 @@ advance_serial = functools.partial(advance_chunks, (0, 1))
 #: one car, the chunk's width a constant 1 so that the passes compile to straight-line code
 #: (one car's ten physics steps 4.9 -> 3.6 us): inlined into its callers (the fused env step,
 #: ``chunks = (0, 1)``), which hold its arguments' memory
-advance_one_car = compiled_variant(_advance_chunks, "_advance_one_car", inline="always",
-                                   _ONE_CAR=True)  # fmt: skip
+advance_one_car = compiled_variant(
+    _advance_chunks, "_advance_one_car", inline="always", _ONE_CAR=True,
+    _physics_step=compiled_variant(_physics_step.py_func, "_physics_step_one_car",
+                                   inline="always"),
+)  # fmt: skip
+precompile_physics_step = compiled_variant(_precompile, "_precompile_physics_step", _PART=0)
+precompile_substep_path = compiled_variant(_precompile, "_precompile_substep_path", _PART=1)
 _threads = threading.local()  # each calling thread's pool (numba's thread count is per thread)
 
 
