@@ -8,7 +8,12 @@ import numpy as np
 import pytest
 
 from regen_suspension.experiments import benchmark as B
-from regen_suspension.experiments.warmup import MESSAGE, compiling, representative_units
+from regen_suspension.experiments.warmup import (
+    MESSAGE,
+    compiling,
+    representative_units,
+    warm_up,
+)
 from regen_suspension.physics import precompile
 
 
@@ -64,3 +69,25 @@ def test_a_failed_helper_is_a_warning_that_says_why(tmp_path):
     helper = precompile.start_helper(tmp_path, job="raise SystemExit('no compiler here')")
     with pytest.warns(RuntimeWarning, match="exited with 1: no compiler here"):
         helper.finish()
+
+
+def test_an_interrupted_warm_up_leaves_no_helper_behind(tmp_path, monkeypatch):
+    started, real_start = [], precompile.start_helper
+
+    def start(folder):
+        started.append(real_start(tmp_path, job="import time; time.sleep(60)"))
+        return started[-1]
+
+    def interrupted(half, arguments=None):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(precompile, "start_helper", start)
+    monkeypatch.setattr(precompile, "simulator_arguments", lambda: ())
+    monkeypatch.setattr(precompile, "compile_half", interrupted)
+    spec = B.BenchmarkSpec(name="w", question="q", road_classes=("C",), speeds_m_s=(20.0,),
+                           seeds=(0, 1), duration_s=1.0,
+                           fixed_loads_n_s_per_m=(0, 100, 200))  # fmt: skip
+    with pytest.raises(KeyboardInterrupt):
+        warm_up(spec)
+    assert started[0].process.returncode is not None and started[0].errors.closed
+    started[0].stop()  # once more: nothing

@@ -47,15 +47,15 @@ def warm_up(spec: BenchmarkSpec) -> None:
         "duration_s": 1.0, "warmup_s": 0.0, "road_classes": spec.road_classes[:1],
         "speeds_m_s": spec.speeds_m_s[:1], "seeds": spec.seeds[:1], "perturbation": None,
         "trace": None})  # fmt: skip
-    helper = start_helper(Path(numba.config.CACHE_DIR))
+    helper = start_helper(Path(numba.config.CACHE_DIR)) if numba.config.CACHE_DIR else None
     if helper is not None:
         try:  # meanwhile here: the set-up, the other half, the policies' network
             compile_half("physics_step", simulator_arguments())
             compile_policy_network()
+            helper.finish()
         except BaseException:  # (an interrupt, say) no helper left behind
             helper.stop()
             raise
-        helper.finish()
     for unit in representative_units(short):
         run_unit(short, unit)
 

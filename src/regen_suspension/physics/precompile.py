@@ -111,9 +111,10 @@ class Helper:
                           RuntimeWarning, stacklevel=2)  # fmt: skip
 
     def stop(self) -> None:
-        """End it now (the caller was interrupted)."""
-        self.process.kill()
-        self.process.wait()
+        """End it now (the caller was interrupted); nothing if it has ended."""
+        if self.process.poll() is None:
+            self.process.kill()
+            self.process.wait()
         self.errors.close()
 
 
