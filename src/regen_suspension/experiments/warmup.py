@@ -14,11 +14,13 @@ import threading
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
-from pathlib import Path
 
 from .benchmark import BenchmarkSpec, Unit, run_unit, units
 
 MESSAGE = "compiling kernels (first run only)"
+#: the compile helpers warm_up started (:mod:`regen_suspension.physics.precompile`): what they
+#: compile happens in another process, out of this one's numba events
+_HELPERS: list = []
 
 
 def representative_units(spec: BenchmarkSpec) -> list[Unit]:
@@ -38,8 +40,6 @@ def warm_up(spec: BenchmarkSpec) -> None:
     seed), compiling what the study will run; the rows are discarded. On a first run the
     batch kernel's two halves compile first, one in a helper process on the other core
     (:mod:`regen_suspension.physics.precompile`)."""
-    import numba
-
     from ..agents.policy import compile_policy_network
     from ..physics.precompile import compile_half, simulator_arguments, start_helper
 
@@ -47,8 +47,9 @@ def warm_up(spec: BenchmarkSpec) -> None:
         "duration_s": 1.0, "warmup_s": 0.0, "road_classes": spec.road_classes[:1],
         "speeds_m_s": spec.speeds_m_s[:1], "seeds": spec.seeds[:1], "perturbation": None,
         "trace": None})  # fmt: skip
-    helper = start_helper(Path(numba.config.CACHE_DIR)) if numba.config.CACHE_DIR else None
+    helper = start_helper()
     if helper is not None:
+        _HELPERS.append(helper)  # compiling() says so while it runs
         try:  # meanwhile here: the set-up, the other half, the policies' network
             compile_half("physics_step", simulator_arguments())
             compile_policy_network()
@@ -64,12 +65,17 @@ def warm_up(spec: BenchmarkSpec) -> None:
 def compiling(echo, disable: bool = False, tick_s: float = 1.0) -> Iterator[dict]:
     """While the block runs, count numba's compilations; once one starts, ``echo`` a line
     with :data:`MESSAGE` and the seconds elapsed every ``tick_s`` (``echo(text, done)``),
-    and a last one when it ends. Yields a record: ``compiled`` (count) and ``seconds``."""
+    and a last one when it ends; a compile helper that :func:`warm_up` started in the block
+    counts as compiling. Yields a record: ``compiled`` (count) and ``seconds``."""
     from numba.core import event
 
     record = {"compiled": 0, "seconds": 0.0}
     start = time.perf_counter()
     stop = threading.Event()
+    helpers_before = len(_HELPERS)
+
+    def compiled() -> bool:
+        return bool(record["compiled"]) or len(_HELPERS) > helpers_before
 
     class Counter(event.Listener):
         def on_start(self, e):
@@ -80,7 +86,7 @@ def compiling(echo, disable: bool = False, tick_s: float = 1.0) -> Iterator[dict
 
     def ticker() -> None:
         while not stop.wait(tick_s):
-            if record["compiled"] and not disable:
+            if compiled() and not disable:
                 echo(f"{MESSAGE}: {time.perf_counter() - start:.0f} s", False)
 
     thread = threading.Thread(target=ticker, daemon=True)
@@ -92,5 +98,5 @@ def compiling(echo, disable: bool = False, tick_s: float = 1.0) -> Iterator[dict
         stop.set()
         thread.join()
         record["seconds"] = time.perf_counter() - start
-        if record["compiled"] and not disable:
+        if compiled() and not disable:
             echo(f"{MESSAGE}: done in {record['seconds']:.0f} s", True)

@@ -1064,7 +1064,8 @@ advance_serial = functools.partial(advance_chunks, (0, 1))
 #: ``chunks = (0, 1)``), which hold its arguments' memory
 advance_one_car = compiled_variant(
     _advance_chunks, "_advance_one_car", inline="always", _ONE_CAR=True,
-    _physics_step=compiled_variant(_physics_step.py_func, "_physics_step_one_car",
+    _physics_step=compiled_variant(getattr(_physics_step, "py_func", _physics_step),
+                                   "_physics_step_one_car",
                                    inline="always"),
 )  # fmt: skip
 precompile_physics_step = compiled_variant(_precompile, "_precompile_physics_step", _PART=0)

@@ -4,11 +4,16 @@ numba compiles in one thread per process (it holds a lock while it compiles), an
 run the batch kernel is most of what a study compiles: the driver (:func:`integrator.
 _advance_chunks`) and its two halves, a physics step's passes (:func:`integrator.
 _physics_step`) and the sub-step path (:func:`integrator._substep_cars`), which do not call
-each other. :func:`start_helper` compiles the sub-step path in a second process into the same
-on-disk cache while the caller compiles the physics step (:func:`compile_half`) and the
-simulator's set-up; the driver, compiled after both, then loads the sub-step path from the
-cache instead of compiling it. What is compiled is the same either way: a helper that fails
-or is not there only costs time.
+each other. Where the process may use two cores, :func:`start_helper` compiles the sub-step
+path in a second process into the same on-disk cache while the caller compiles the physics
+step (:func:`compile_half`) and the simulator's set-up; the driver, compiled after both, then
+loads the sub-step path from the cache instead of compiling it (on one core the two would
+only take turns, and both compile the few callees they share). What is compiled is the same
+either way: a helper that cannot start, fails, hangs or is killed costs time and a warning,
+never a result. The callees both halves compile (``rhs_slots``, ``_substeps``, a few small
+ones) have one signature each, so the two processes write the same numba cache entries
+(numba numbers an index's data files without a lock: two new signatures of one function
+saved at once could take the same file).
 """
 
 from __future__ import annotations
@@ -17,6 +22,8 @@ import os
 import subprocess
 import sys
 import tempfile
+import threading
+import time
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -74,20 +81,51 @@ def compile_half(half: str, arguments: tuple | None = None) -> None:
 
 def helper_job() -> None:
     """The helper process's share: the sub-step path, then a road's generation (its kernels
-    are the same for every class and length)."""
+    are the same for every class and length). It ends itself if its parent goes (a parent
+    killed by a signal runs no clean-up)."""
     from .road import IsoRoad
 
+    parent = int(os.environ.get(PARENT_VARIABLE, "0"))
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(1.0)
+        os._exit(3)
+
+    if parent:
+        threading.Thread(target=watch, daemon=True).start()
     compile_half("substep_path")
     IsoRoad(road_class="C").profile(10.0, np.random.default_rng(0))
 
 
-def kernel_cached(folder: Path) -> bool:
-    """Whether numba's cache ``folder`` holds the batch driver already (then nothing of the
-    kernel compiles and a helper would only cost its start)."""
-    return any(folder.rglob("integrator._advance_chunks-*.nbi"))
+def kernel_cached() -> bool:
+    """Whether numba's cache holds the batch driver for this process (these sources, this
+    Python, numba and CPU), read from numba's own index of it; if that (numba's private API)
+    cannot be read, False (a helper then costs a warm run its start on the other core)."""
+    from . import integrator
+
+    try:
+        dispatcher = integrator.advance_chunks
+        magic = dispatcher.targetctx.codegen().magic_tuple()
+        index = dispatcher._cache._cache_file._load_index()
+        return any(key[1] == magic for key in index)
+    except Exception:  # whatever numba's internals did: compile as if cold
+        return False
+
+
+def usable_cores() -> int:
+    """The cores this process may run on (its affinity where the OS says, else the count)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # (not on every OS)
+        return os.cpu_count() or 1
 
 
 HELPER_JOB = "from regen_suspension.physics.precompile import helper_job; helper_job()"
+PARENT_VARIABLE = "REGEN_SUSPENSION_HELPER_PARENT"
+#: how long the caller waits for the helper before it stops it and compiles the rest itself
+#: (the helper takes about 20 s on this project's 2-core host)
+HELPER_TIMEOUT_S = 300.0
 
 
 @dataclass
@@ -98,17 +136,25 @@ class Helper:
     process: subprocess.Popen
     errors: IO[bytes]
 
-    def finish(self) -> None:
-        """Wait for it; if it failed, warn with the end of what it wrote (the caller then
-        compiles the sub-step path itself: the same results, a longer first run)."""
-        code = self.process.wait()
+    def finish(self, timeout_s: float = HELPER_TIMEOUT_S) -> None:
+        """Wait for it (at most ``timeout_s``, then stop it); if it failed, warn with the end
+        of what it wrote (the caller then compiles the sub-step path itself: the same results,
+        a longer first run)."""
+        try:
+            code = self.process.wait(timeout_s)
+        except subprocess.TimeoutExpired:
+            self.stop()
+            warnings.warn(f"the first run's compile helper did not finish within {timeout_s:g} "
+                          "s: stopped, compiling here", RuntimeWarning, stacklevel=2)  # fmt: skip
+            return
         self.errors.seek(0)
         text = self.errors.read().decode(errors="replace").strip()
         self.errors.close()
         if code != 0:
+            how = f"was killed by signal {-code}" if code < 0 else f"exited with {code}"
             tail = "\n".join(text.splitlines()[-5:])
-            warnings.warn(f"the first run's compile helper exited with {code}: {tail}",
-                          RuntimeWarning, stacklevel=2)  # fmt: skip
+            warnings.warn(f"the first run's compile helper {how}: {tail}", RuntimeWarning,
+                          stacklevel=2)  # fmt: skip
 
     def stop(self) -> None:
         """End it now (the caller was interrupted); nothing if it has ended."""
@@ -118,14 +164,43 @@ class Helper:
         self.errors.close()
 
 
-def start_helper(folder: Path, job: str = HELPER_JOB) -> Helper | None:
-    """Run ``job`` (Python code; by default :func:`helper_job`: the sub-step path) in a second
-    process compiling into the cache ``folder``, unless the kernel is cached there already;
-    returns the helper (:meth:`Helper.finish` it before the driver compiles) or None."""
-    if kernel_cached(folder):
-        return None
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(folder)}  # the folder as it is (no re-keying)
+def spawn_helper(job: str = HELPER_JOB) -> Helper | None:
+    """Run ``job`` (Python code) in a second process with this one's numba cache folder and
+    this copy of the package first on its path; None (and a warning) if it cannot start."""
+    folder = numba_cache_folder()
+    src = str(Path(__file__).resolve().parents[2])  # the folder holding this package
+    env = {
+        **os.environ,
+        "NUMBA_CACHE_DIR": str(folder),
+        PARENT_VARIABLE: str(os.getpid()),
+        "PYTHONPATH": os.pathsep.join(filter(None, [src, os.environ.get("PYTHONPATH")])),
+    }
     errors = tempfile.TemporaryFile()  # noqa: SIM115 (open until Helper.finish or stop)
-    process = subprocess.Popen([sys.executable, "-c", job], env=env, stdout=subprocess.DEVNULL,
-                               stderr=errors)  # fmt: skip
+    try:
+        process = subprocess.Popen([sys.executable, "-c", job], env=env,
+                                   stdout=subprocess.DEVNULL, stderr=errors)  # fmt: skip
+    except OSError as error:
+        errors.close()
+        warnings.warn(f"the first run's compile helper did not start: {error}", RuntimeWarning,
+                      stacklevel=2)  # fmt: skip
+        return None
     return Helper(process, errors)
+
+
+def numba_cache_folder() -> str:
+    """numba's cache folder for this process (:mod:`regen_suspension._numba_cache`)."""
+    import numba
+
+    return numba.config.CACHE_DIR
+
+
+def start_helper() -> Helper | None:
+    """The helper compiling the sub-step path (:func:`helper_job`), or None where it would
+    not help: one usable core, no cache folder, a frozen application (whose executable may
+    not run Python code), or the kernel cached already. :meth:`Helper.finish` it before the
+    driver compiles."""
+    if usable_cores() < 2 or not numba_cache_folder() or getattr(sys, "frozen", False):
+        return None
+    if kernel_cached():
+        return None
+    return spawn_helper()
