@@ -171,6 +171,6 @@ def test_a_running_helper_counts_as_compiling(monkeypatch):
 
     lines = []
     with compiling(lambda text, done: lines.append((text, done)), tick_s=0.01) as record:
-        monkeypatch.setattr(warmup, "_HELPERS", [*warmup._HELPERS, object()])
+        monkeypatch.setattr(warmup, "helpers_started", warmup.helpers_started + 1)
         time.sleep(0.05)
     assert record["compiled"] == 0 and lines and lines[-1][1]

@@ -328,7 +328,7 @@ def mlp_forward(x, parameters, shapes, activation, out):
 
 
 def compile_policy_network() -> None:
-    """Compile :func:`mlp_forward` for the argument types :meth:`ShippedPolicy.act` gives it
+    """Compile :func:`mlp_forward` for the argument types :meth:`TrainedPolicy.act` gives it
     (a first run's warm-up does it while the kernel compiles in another process)."""
     net = PortableMlp.of([(np.zeros((1, 1)), np.zeros(1))], "Tanh")
     mlp_forward(np.zeros((1, 1)), net.parameters, net.shapes, net.activation, np.empty(1))

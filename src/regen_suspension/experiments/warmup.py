@@ -18,9 +18,9 @@ from contextlib import contextmanager
 from .benchmark import BenchmarkSpec, Unit, run_unit, units
 
 MESSAGE = "compiling kernels (first run only)"
-#: the compile helpers warm_up started (:mod:`regen_suspension.physics.precompile`): what they
-#: compile happens in another process, out of this one's numba events
-_HELPERS: list = []
+#: how many compile helpers warm_up has started (:mod:`regen_suspension.physics.precompile`):
+#: what they compile happens in another process, out of this one's numba events
+helpers_started = 0
 
 
 def representative_units(spec: BenchmarkSpec) -> list[Unit]:
@@ -38,7 +38,7 @@ def representative_units(spec: BenchmarkSpec) -> list[Unit]:
 def warm_up(spec: BenchmarkSpec) -> None:
     """Run each representative unit for one second of one car (the study's first cell and
     seed), compiling what the study will run; the rows are discarded. On a first run the
-    batch kernel's two halves compile first, one in a helper process on the other core
+    batch kernel's two halves compile first, one in a helper process on a second core
     (:mod:`regen_suspension.physics.precompile`)."""
     from ..agents.policy import compile_policy_network
     from ..physics.precompile import compile_half, simulator_arguments, start_helper
@@ -47,9 +47,10 @@ def warm_up(spec: BenchmarkSpec) -> None:
         "duration_s": 1.0, "warmup_s": 0.0, "road_classes": spec.road_classes[:1],
         "speeds_m_s": spec.speeds_m_s[:1], "seeds": spec.seeds[:1], "perturbation": None,
         "trace": None})  # fmt: skip
+    global helpers_started
     helper = start_helper()
     if helper is not None:
-        _HELPERS.append(helper)  # compiling() says so while it runs
+        helpers_started += 1  # compiling() says so while it runs
         try:  # meanwhile here: the set-up, the other half, the policies' network
             compile_half("physics_step", simulator_arguments())
             compile_policy_network()
@@ -72,10 +73,10 @@ def compiling(echo, disable: bool = False, tick_s: float = 1.0) -> Iterator[dict
     record = {"compiled": 0, "seconds": 0.0}
     start = time.perf_counter()
     stop = threading.Event()
-    helpers_before = len(_HELPERS)
+    helpers_before = helpers_started
 
     def compiled() -> bool:
-        return bool(record["compiled"]) or len(_HELPERS) > helpers_before
+        return bool(record["compiled"]) or helpers_started > helpers_before
 
     class Counter(event.Listener):
         def on_start(self, e):

@@ -589,6 +589,13 @@ def _solid_depth(bump, rebound, solid, s):
     return max(-bump - s, s - rebound) - solid
 
 
+@numba.njit(inline="always", **_JIT)
+def _absorber_flags(kind, ap):
+    """(whether the armature current is a state: the RSA with inductance, whether the
+    absorber's force has a kink at zero stroke rate: :func:`dynamics.reverses_with_kink`)."""
+    return kind == RSA_KIND and ap[A_IND] > 0.0, reverses_with_kink(kind)
+
+
 @numba.njit(**_JIT)
 def _physics_step(w, iw, count, first, step, h, veh, kind, ap, road, spacing, distance0, speed,
                   t0, rk_a, rk_b, rk_c, wk_blocks, wk_b, wk_c, wk_d, status, trace, record,
@@ -598,7 +605,7 @@ def _physics_step(w, iw, count, first, step, h, veh, kind, ap, road, spacing, di
     cars that need sub-steps marked in ``iw[I_ACTIVE]``; returns how many they are. Its own
     function, not inlined into :func:`_advance_chunks`, so that it and the sub-step path
     (:func:`_substep_cars`) compile independently, each in a process of its own on a first
-    run (:mod:`regen_suspension.experiments.warmup`)."""
+    run (:mod:`.precompile`)."""
     w, iw = rows(w), int_rows(iw)  # constant row strides, so that the passes vectorize
     # the caller holds the arguments' memory: their aliases need no reference counts
     veh, ap, road, distance0 = borrowed(veh), borrowed(ap), borrowed(road), borrowed(distance0)
@@ -728,8 +735,7 @@ def _advance_chunks(chunks, y, veh, kind, ap, road, spacing, distance0, speed, t
     n_cars = y.shape[0]
     width = 1 if _ONE_CAR else chunk_width(n_cars)
     n_chunks = (n_cars + width - 1) // width
-    inductive = kind == RSA_KIND and ap[A_IND] > 0.0
-    kinked = reverses_with_kink(kind)
+    inductive, kinked = _absorber_flags(kind, ap)
     first_chunk, stride = chunks
     worst = 0
     for chunk in range(first_chunk, n_chunks, stride):
@@ -966,8 +972,7 @@ def _precompile(chunks, y, veh, kind, ap, road, spacing, distance0, speed, t0, h
         return 0
     w, iw = rows(work[0]), int_rows(iwork[0])
     first, count = chunks
-    inductive = kind == RSA_KIND and ap[A_IND] > 0.0
-    kinked = reverses_with_kink(kind)
+    inductive, kinked = _absorber_flags(kind, ap)
     if _PART == 0:
         return _physics_step(w, iw, count, first, first, h, veh, kind, ap, road, spacing,
                              distance0, speed, t0, rk_a, rk_b, rk_c, wk_blocks, wk_b, wk_c,
