@@ -225,25 +225,23 @@ def test_worker_processes_give_the_sequential_table_and_the_cli_writes_the_set(t
 
 
 def test_a_saved_units_key_covers_every_module_its_rows_depend_on():
-    """The key hashes UNIT_SOURCES: every module a unit imports must be among them, but for
-    those that cannot change its rows (the provenance writer, the statistics, and the tuning
-    module, whose gains enter the key resolved); the report's code is not, so a change there
-    reuses the saved units."""
+    """The key hashes UNIT_ROOTS and every package module they import: every module a unit
+    loads must be among them; the report's code is not, so a change there reuses the saved
+    units."""
     import subprocess
     import sys
-    from pathlib import Path
 
-    code = ("import sys, regen_suspension.experiments.benchmark\n"
-            "print('\\n'.join(m.__file__ for m in list(sys.modules.values())\n"
-            "                 if m.__name__.startswith('regen_suspension.')))")  # fmt: skip
+    from regen_suspension import _sources
+
+    code = (
+        "import sys, regen_suspension.experiments.benchmark\n"
+        "print('\\n'.join(m for m in list(sys.modules) if m.startswith('regen_suspension.')))"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    package = Path(B.__file__).resolve().parents[1]
-    hashed = {p.resolve() for pattern in B.UNIT_SOURCES for p in package.glob(pattern)}
-    exempt = {"provenance.py", "statistics.py", "tuning.py", "__init__.py"}
-    loaded = {Path(f).resolve() for f in out.stdout.split()}
-    missing = sorted(str(p.relative_to(package)) for p in loaded - hashed if p.name not in exempt)
+    hashed = _sources.import_closure(B.UNIT_ROOTS)
+    missing = sorted(set(out.stdout.split()) - hashed)
     assert not missing, missing
-    assert package / "experiments" / "benchmark_report.py" not in hashed
+    assert "regen_suspension.experiments.benchmark_report" not in hashed
 
 
 def test_a_units_rows_are_its_cars_each_run_alone(tmp_path):

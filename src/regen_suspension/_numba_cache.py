@@ -2,36 +2,28 @@
 
 numba's own cache is keyed by the file that defines each compiled function only, but our
 kernels inline formulas from other modules (``@formula``): after an edit of, say, the tyre
-force in ``quarter_car.py`` it would keep running the stale compiled code. Keying the cache
-folder by a hash of every module that holds compiled code makes any such edit a fresh
-compilation. A user's ``NUMBA_CACHE_DIR`` is honoured (the key becomes a sub-folder of it).
+force in the quarter-car model it would keep running the stale compiled code. Keying the cache
+folder by a hash of every module that defines compiled code and of every package module those
+import (:mod:`._sources`) makes any such edit a fresh compilation. A user's ``NUMBA_CACHE_DIR`` is
+honoured (the key becomes a sub-folder of it).
 """
 
 from __future__ import annotations
 
-import hashlib
 import os
 import sys
 from pathlib import Path
 
-_PACKAGE = Path(__file__).resolve().parent
-#: the modules whose code numba compiles or inlines
-_COMPILED_SOURCES = (
-    "physics/*.py",
-    "metrics/*.py",
-    "envs/_kernels.py",
-    "portable_*.py",
-    "agents/policy.py",
-)
+from . import _sources
+
+#: what marks a module that defines compiled code (its functions' sources are numba's input)
+COMPILED_CODE = r"\bnjit\b|@formula\b|\bvectorize\b|\bjitclass\b|\bcfunc\b"
 
 
 def source_key() -> str:
-    digest = hashlib.sha256()
-    for pattern in _COMPILED_SOURCES:
-        for path in sorted(_PACKAGE.glob(pattern)):
-            digest.update(path.name.encode())
-            digest.update(path.read_bytes())
-    return digest.hexdigest()[:16]
+    """The hash of the modules numba compiles or inlines code from: those that define compiled
+    code and every package module they import."""
+    return _sources.source_key(_sources.modules_matching(COMPILED_CODE))[:16]
 
 
 def configure() -> Path:

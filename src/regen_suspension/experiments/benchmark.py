@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 from pydantic import Field, ValidationInfo, field_validator, model_validator
 
+from .. import _sources
 from ..agents.closed_loop import passive_rollout, rollout, trace_rollout
 from ..agents.controllers import FixedLoad
 from ..config import FrozenModel, load_model_file
@@ -321,23 +322,17 @@ def units(spec: BenchmarkSpec) -> list[Unit]:
     return entries + probes
 
 
-#: The package's sources a unit's rows depend on (the physics, the metrics, the controllers and
-#: closed loop, the env code a policy rebuilds its observation and action map with, the
-#: configs, the roads and laws a unit is built from); the report's code,
-#: which only reads the rows, is not among them, so a change there reuses the saved units.
-UNIT_SOURCES = ("physics/*.py", "metrics/*.py", "agents/*.py", "envs/*.py", "config.py",
-                "_numba_cache.py", "portable_*.py", "experiments/benchmark.py",
-                "experiments/evaluate.py")  # fmt: skip
+#: The modules a unit's rows are computed by: the key hashes them and every package module
+#: they import (:mod:`.._sources`: the physics, the metrics, the controllers and closed loop,
+#: the env code a policy rebuilds its observation and action map with, the configs); the
+#: report's code, which only reads the rows, is not among them, so a change there reuses the
+#: saved units.
+UNIT_ROOTS = (__name__,)
 
 
 def _sources_digest() -> str:
-    """A hash of the sources a saved unit's numbers depend on (:data:`UNIT_SOURCES`)."""
-    package = Path(__file__).resolve().parent.parent
-    digest = hashlib.sha256()
-    for path in sorted(p for pattern in UNIT_SOURCES for p in package.glob(pattern)):
-        digest.update(str(path.relative_to(package)).encode())
-        digest.update(path.read_bytes())
-    return digest.hexdigest()
+    """A hash of the sources a saved unit's numbers depend on (:data:`UNIT_ROOTS`)."""
+    return _sources.source_key(UNIT_ROOTS)
 
 
 def _window(spec: BenchmarkSpec) -> dict[str, Any]:
