@@ -1,5 +1,5 @@
 # Baseline gains, tuned by `regen-suspension tune`
-# (src/regen_suspension/experiments/tuning.py, grids in tuning.GRIDS):
+# (src/regen_suspension/studies/tuning.py, grids in tuning.GRIDS):
 # least mean a_w (groundhook: rms dynamic tyre load) at no less mean harvest than the comfort-best fixed load; if no point meets it, the least shortfall,
 # on the tuning roads numpy default_rng(1000 + s), s = 0..5,
 # disjoint from the evaluation roads (simulate's seeds 0, 1, ...); one cell.

@@ -20,10 +20,10 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 
 import regen_suspension  # noqa: F401  (registers the environment)
 from regen_suspension import __version__
-from regen_suspension.agents.sb3_vec_env import QuarterCarSB3VecEnv
+from regen_suspension.common.provenance import git_commit
 from regen_suspension.envs.env import QuarterCarRSAEnv
 from regen_suspension.envs.vector_env import QuarterCarRSAVectorEnv
-from regen_suspension.provenance import git_commit
+from regen_suspension.rl.sb3_vec_env import QuarterCarSB3VecEnv
 
 
 def rate(step, steps, repeats, envs=1):

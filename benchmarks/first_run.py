@@ -3,7 +3,7 @@
     python benchmarks/first_run.py [SPEC] [--rounds 1] [--top 12] [--json OUT]
 
 Each round runs, in a fresh process with a private empty cache, what ``regen-suspension
-benchmark SPEC`` compiles before its first unit (:func:`regen_suspension.experiments.warmup.
+benchmark SPEC`` compiles before its first unit (:func:`regen_suspension.studies.warmup.
 warm_up`), timing the whole and each compiled function (exclusive of the functions it compiles
 in turn), then a tenth of a second of the study's own batches of each kind of law and one
 trace, listing whatever compiles there (what the warm-up missed: nothing, if it covers the
@@ -33,8 +33,8 @@ def child(spec_file: str, top: int) -> dict:
     wall0, cpu0 = time.perf_counter(), time.process_time()
     from numba.core import event
 
-    from regen_suspension.experiments.benchmark import fixed_label, load_spec, run_unit, traces
-    from regen_suspension.experiments.warmup import representative_units, warm_up
+    from regen_suspension.studies.benchmark import fixed_label, load_spec, run_unit, traces
+    from regen_suspension.studies.warmup import representative_units, warm_up
 
     imported = time.perf_counter() - wall0
     spans: list[list] = []  # [name, start, end, child seconds]
@@ -111,7 +111,7 @@ def main() -> None:
     if args.child:
         print(json.dumps(child(args.spec, args.top)))
         return
-    from regen_suspension.provenance import host
+    from regen_suspension.common.provenance import host
 
     rounds = [run_round(args.spec, args.top) for _ in range(args.rounds)]
     cold = [r[0]["warm_up_s"] for r in rounds]

@@ -41,12 +41,12 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from pydantic import ValidationError
 
+from regen_suspension.common.provenance import dumps, provenance, write_atomic
 from regen_suspension.envs import spec
 from regen_suspension.envs.spec import QuarterCarEnvConfig
 from regen_suspension.envs.vector_env import QuarterCarRSAVectorEnv
-from regen_suspension.physics import limits
-from regen_suspension.physics.road import ISO_CLASSES
-from regen_suspension.provenance import dumps, provenance, write_atomic
+from regen_suspension.models import limits
+from regen_suspension.models.road import ISO_CLASSES
 
 FORMAT = 3
 FUZZER_SHA256 = hashlib.sha256(Path(__file__).read_bytes()).hexdigest()  # of this script

@@ -30,7 +30,7 @@ from io import BytesIO
 from pathlib import Path
 
 from regen_suspension import __version__
-from regen_suspension.provenance import git_commit
+from regen_suspension.common.provenance import git_commit
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPTS = ("simulator_throughput.py", "env_throughput.py")

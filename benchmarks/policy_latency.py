@@ -27,9 +27,9 @@ def main() -> None:
     import onnxruntime
     import torch
 
-    from regen_suspension.agents.export import write_npz, write_onnx
-    from regen_suspension.agents.numpy_policy import NumpyPolicy
-    from regen_suspension.agents.policy import TrainedPolicy
+    from regen_suspension.rl.export import write_npz, write_onnx
+    from regen_suspension.rl.numpy_policy import NumpyPolicy
+    from regen_suspension.rl.policy import TrainedPolicy
 
     torch.set_num_threads(1)
     policy = TrainedPolicy(opts.policy)

@@ -20,13 +20,13 @@ import itertools
 
 import numpy as np
 
-from regen_suspension.agents.closed_loop import rollout
-from regen_suspension.agents.controllers import FixedLoad, Skyhook
-from regen_suspension.experiments.statistics import lower_hull, weight_range
-from regen_suspension.experiments.tuning import TUNING_SEED_BASE, load_baselines
-from regen_suspension.physics.load_map import LoadMap
-from regen_suspension.physics.presets import RSA_PRESETS, VEHICLES
-from regen_suspension.physics.road import IsoRoad
+from regen_suspension.control.closed_loop import rollout
+from regen_suspension.control.controllers import FixedLoad, Skyhook
+from regen_suspension.designs.load_map import LoadMap
+from regen_suspension.designs.presets import RSA_PRESETS, VEHICLES
+from regen_suspension.models.road import IsoRoad
+from regen_suspension.studies.statistics import lower_hull, weight_range
+from regen_suspension.studies.tuning import TUNING_SEED_BASE, load_baselines
 
 FIXED_N_S_PER_M = (140.0, 170.0, 200.0, 240.0, 280.0, 340.0, 400.0)
 FLOORS_N_S_PER_M = (100.0, 140.0, 200.0, 260.0, 320.0)

@@ -19,15 +19,15 @@ import time
 import numpy as np
 
 from regen_suspension import __version__
-from regen_suspension.physics.presets import (
+from regen_suspension.common.provenance import git_commit
+from regen_suspension.designs.presets import (
     VEHICLES,
     passive_absorber,
     vehicle_rsa_v1,
     vehicle_scale_rsa,
 )
-from regen_suspension.physics.road import IsoRoad
-from regen_suspension.physics.simulator import QuarterCarSimulator
-from regen_suspension.provenance import git_commit
+from regen_suspension.models.road import IsoRoad
+from regen_suspension.simulation.simulator import QuarterCarSimulator
 
 
 def cases():

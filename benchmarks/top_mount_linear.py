@@ -46,9 +46,9 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.integrate import trapezoid
 
+from regen_suspension.designs.presets import RSA_PRESETS, VEHICLES
 from regen_suspension.metrics.iso2631 import wk_analog
-from regen_suspension.physics.presets import RSA_PRESETS, VEHICLES
-from regen_suspension.physics.road import IsoRoad
+from regen_suspension.models.road import IsoRoad
 
 SPEED_M_S = 20.0
 ROAD = IsoRoad(road_class="C")
@@ -236,7 +236,7 @@ SIMULATOR_KEYS = ("weighted_rms_accel", "mean_damper_loss_w", "rms_dynamic_tire_
 def simulator_rows(seeds: int, duration_s: float = 120.0) -> list[dict]:
     """The project's nonlinear simulator with a linear damper (no inertance) on the same road:
     ``seeds`` realizations of ``duration_s`` for each damping of the study."""
-    from regen_suspension.experiments.simulate import SimulateSpec, simulate
+    from regen_suspension.studies.simulate import SimulateSpec, simulate
 
     rows = []
     for damping in (300.0, 1200.0):

@@ -13,7 +13,7 @@ import argparse
 
 import numpy as np
 
-from regen_suspension.experiments.simulate import SimulateSpec, simulate
+from regen_suspension.studies.simulate import SimulateSpec, simulate
 
 CASES = (("vehicle", "passenger"), ("vehicle_v1", "passenger_v1"))
 KEYS = (

@@ -34,8 +34,8 @@ def _hash(*arrays) -> str:
 
 def _simulator_case(absorber, installation, vehicle, battery, classes, speeds, commands,
                     seconds, seed):  # fmt: skip
-    from regen_suspension.physics.road import IsoRoad
-    from regen_suspension.physics.simulator import QuarterCarSimulator
+    from regen_suspension.models.road import IsoRoad
+    from regen_suspension.simulation.simulator import QuarterCarSimulator
 
     rng = np.random.default_rng(seed)
     roads, car_speeds, car_commands = [], [], []
@@ -66,14 +66,14 @@ def _simulator_case(absorber, installation, vehicle, battery, classes, speeds, c
 
 def simulator_cases():
     """(name, thunk) of each simulator run."""
-    from regen_suspension.physics.presets import (
+    from regen_suspension.designs.presets import (
         VEHICLES,
         passive_absorber,
         prototype_rsa,
         vehicle_rsa_v1,
         vehicle_scale_rsa,
     )
-    from regen_suspension.physics.quarter_car import EndStops, QuarterCar
+    from regen_suspension.models.quarter_car import EndStops, QuarterCar
 
     rsa, v1, proto = vehicle_scale_rsa(), vehicle_rsa_v1(), prototype_rsa()
     rigid = VEHICLES["passenger_v1"].model_copy(update={"top_mount": None})

@@ -12,14 +12,10 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from regen_suspension.physics.absorber import (
-    Friction,
-    PaperForceModel,
-    RegenerativeAbsorber,
-)
-from regen_suspension.physics.generator import ResistiveGenerator
-from regen_suspension.physics.mechanism import StrokeError
-from regen_suspension.physics.prototype import prototype_gear
+from regen_suspension.models.absorber import Friction, PaperForceModel, RegenerativeAbsorber
+from regen_suspension.models.generator import ResistiveGenerator
+from regen_suspension.models.mechanism import StrokeError
+from regen_suspension.models.prototype import prototype_gear
 
 MACHINE = ResistiveGenerator(
     emf_constant_v_s_per_rad=0.02,

@@ -1,4 +1,4 @@
-"""The benchmark (experiments/benchmark.py, benchmark_report.py): an interrupted run resumes to
+"""The benchmark (studies/benchmark.py, benchmark_report.py): an interrupted run resumes to
 the same tables, a bad spec is an error naming its field, the summary's paired statistics,
 per-car failures and the time traces."""
 
@@ -12,16 +12,16 @@ import pytest
 import yaml
 from click.testing import CliRunner
 
-from regen_suspension.agents.closed_loop import passive_rollout, rollout, trace_rollout
-from regen_suspension.agents.controllers import FixedLoad, Skyhook
 from regen_suspension.cli import main
-from regen_suspension.config import ConfigFileError
-from regen_suspension.experiments import benchmark as B
-from regen_suspension.experiments import benchmark_report as R
-from regen_suspension.physics.damper import LinearDamper
-from regen_suspension.physics.presets import RSA_PRESETS
-from regen_suspension.physics.quarter_car import EndStops, QuarterCar
-from regen_suspension.physics.road import IsoRoad
+from regen_suspension.common.config import ConfigFileError
+from regen_suspension.control.closed_loop import passive_rollout, rollout, trace_rollout
+from regen_suspension.control.controllers import FixedLoad, Skyhook
+from regen_suspension.designs.presets import RSA_PRESETS
+from regen_suspension.models.damper import LinearDamper
+from regen_suspension.models.quarter_car import EndStops, QuarterCar
+from regen_suspension.models.road import IsoRoad
+from regen_suspension.studies import benchmark as B
+from regen_suspension.studies import benchmark_report as R
 
 SPEC = """\
 name: tiny
@@ -231,17 +231,17 @@ def test_a_saved_units_key_covers_every_module_its_rows_depend_on():
     import subprocess
     import sys
 
-    from regen_suspension import _sources
+    from regen_suspension.common import sources
 
     code = (
-        "import sys, regen_suspension.experiments.benchmark\n"
+        "import sys, regen_suspension.studies.benchmark\n"
         "print('\\n'.join(m for m in list(sys.modules) if m.startswith('regen_suspension.')))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    hashed = _sources.import_closure(B.UNIT_ROOTS)
+    hashed = sources.import_closure(B.UNIT_ROOTS)
     missing = sorted(set(out.stdout.split()) - hashed)
     assert not missing, missing
-    assert "regen_suspension.experiments.benchmark_report" not in hashed
+    assert "regen_suspension.studies.benchmark_report" not in hashed
 
 
 def test_a_units_rows_are_its_cars_each_run_alone(tmp_path):

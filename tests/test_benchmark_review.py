@@ -14,9 +14,9 @@ from click.testing import CliRunner
 from test_benchmark import SPEC, _runs
 
 from regen_suspension.cli import main
-from regen_suspension.config import ConfigFileError
-from regen_suspension.experiments import benchmark as B
-from regen_suspension.experiments import benchmark_report as R
+from regen_suspension.common.config import ConfigFileError
+from regen_suspension.studies import benchmark as B
+from regen_suspension.studies import benchmark_report as R
 
 NO_TRACE = {k: v for k, v in yaml.safe_load(SPEC).items() if k != "trace"}
 

@@ -13,9 +13,9 @@ from test_provenance import COMMIT, strict_loads
 
 from regen_suspension import __version__
 from regen_suspension.cli import main
-from regen_suspension.experiments.simulate import SimulateSpec, simulate
+from regen_suspension.common.provenance import dumps
 from regen_suspension.metrics.ride import ride_metrics_from_signals, ride_metrics_from_sums
-from regen_suspension.provenance import dumps
+from regen_suspension.studies.simulate import SimulateSpec, simulate
 
 METRICS = {
     "weighted_rms_accel", "rms_body_accel", "vdv", "rms_suspension_travel",

@@ -7,10 +7,11 @@ import pytest
 from click.testing import CliRunner
 from test_provenance import COMMIT, strict_loads
 
-import regen_suspension.experiments.validation as validation
+import regen_suspension.studies.validation as validation
 from regen_suspension import __version__
 from regen_suspension.cli import main
-from regen_suspension.experiments.validation import (
+from regen_suspension.common.provenance import dumps
+from regen_suspension.studies.validation import (
     CHECKS,
     AtMost,
     Check,
@@ -20,7 +21,6 @@ from regen_suspension.experiments.validation import (
     validation_failures,
     validation_markdown,
 )
-from regen_suspension.provenance import dumps
 
 
 def _rows(*rows):

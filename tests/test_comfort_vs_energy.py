@@ -12,8 +12,8 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from regen_suspension.experiments import benchmark as B
-from regen_suspension.experiments import benchmark_report as R
+from regen_suspension.studies import benchmark as B
+from regen_suspension.studies import benchmark_report as R
 
 STUDY = Path(__file__).resolve().parents[1] / "experiments" / "comfort_vs_energy"
 BEGIN, END = "<!-- tables:begin -->", "<!-- tables:end -->"

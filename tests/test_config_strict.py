@@ -14,25 +14,25 @@ import pytest
 from pydantic import ValidationError
 
 import regen_suspension
-from regen_suspension.agents.controllers import FixedDamping, FixedLoad, SensorLaw, Skyhook
-from regen_suspension.agents.export import ExportedController
-from regen_suspension.agents.policy import PolicyController
-from regen_suspension.agents.ppo_config import PpoHyperparameters
-from regen_suspension.agents.training import TrainArgs
-from regen_suspension.config import ConfigFileError, FrozenModel, load_model_file, read_yaml
+from regen_suspension.common.config import ConfigFileError, FrozenModel, load_model_file, read_yaml
+from regen_suspension.control.controllers import FixedDamping, FixedLoad, SensorLaw, Skyhook
+from regen_suspension.designs.presets import RSA_PRESETS, VEHICLES, passive_absorber
 from regen_suspension.envs.spec import InlineRsa, QuarterCarEnvConfig, load_env_config, spec_path
-from regen_suspension.experiments.benchmark import (
+from regen_suspension.models.machine import SIEMENS_1FT7044
+from regen_suspension.models.road import MeasuredRoad
+from regen_suspension.rl.export import ExportedController
+from regen_suspension.rl.policy import PolicyController
+from regen_suspension.rl.ppo_config import PpoHyperparameters
+from regen_suspension.rl.training import TrainArgs
+from regen_suspension.studies.benchmark import (
     BenchmarkSpec,
     ControllerEntry,
     PerturbationSpec,
     TraceSpec,
 )
-from regen_suspension.experiments.evaluate import EvaluateSpec
-from regen_suspension.experiments.simulate import SimulateSpec
-from regen_suspension.experiments.sweep import SearchSpec, SweepSpec
-from regen_suspension.physics.machine import SIEMENS_1FT7044
-from regen_suspension.physics.presets import RSA_PRESETS, VEHICLES, passive_absorber
-from regen_suspension.physics.road import MeasuredRoad
+from regen_suspension.studies.evaluate import EvaluateSpec
+from regen_suspension.studies.simulate import SimulateSpec
+from regen_suspension.studies.sweep import SearchSpec, SweepSpec
 
 
 def all_models() -> set[type[FrozenModel]]:

@@ -1,4 +1,4 @@
-"""Controllers and the closed loop (agents/controllers.py, agents/closed_loop.py): the laws'
+"""Controllers and the closed loop (control/controllers.py, control/closed_loop.py): the laws'
 formulas, the body-velocity estimator against its closed form, the damping-to-load map's
 realizable loads, the stationary window, and what theory says the laws must do."""
 
@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from regen_suspension.agents.closed_loop import realizable_load, rollout
-from regen_suspension.agents.controllers import (
+from regen_suspension.control.closed_loop import realizable_load, rollout
+from regen_suspension.control.controllers import (
     BodyVelocityEstimator,
     ControllerState,
     FixedDamping,
@@ -22,11 +22,11 @@ from regen_suspension.agents.controllers import (
     Skyhook,
     SkyhookOnOff,
 )
+from regen_suspension.designs.load_map import LoadMap
+from regen_suspension.designs.presets import VEHICLES, vehicle_rsa_v1
 from regen_suspension.metrics.energy import energy_metrics_from_sums
-from regen_suspension.physics.load_map import LoadMap
-from regen_suspension.physics.presets import VEHICLES, vehicle_rsa_v1
-from regen_suspension.physics.road import IsoRoad
-from regen_suspension.physics.simulator import QuarterCarSimulator
+from regen_suspension.models.road import IsoRoad
+from regen_suspension.simulation.simulator import QuarterCarSimulator
 
 PRESET, CAR = vehicle_rsa_v1(), VEHICLES["passenger_v1"]
 
@@ -149,7 +149,7 @@ def test_the_lqr_gain_is_optimal_for_its_design_model():
     is least at K; the closed loop is stable."""
     from scipy.linalg import solve_continuous_lyapunov
 
-    from regen_suspension.agents.controllers import ClippedLqr
+    from regen_suspension.control.controllers import ClippedLqr
 
     law = ClippedLqr()
     k_opt = law.gain()
@@ -183,8 +183,8 @@ def test_the_tyre_deflection_from_the_accelerometers_follows_the_true_one():
     (measured 7 and 4.5 %) and under 25 % on D (17 %: the end stops' hits excite the tyre's
     damping and the mount's node, which the balance leaves out); dropping the wheel's mass
     from the balance (a plausible slip) fails."""
-    from regen_suspension.agents.closed_loop import _simulator, measurements
-    from regen_suspension.agents.controllers import tyre_deflection_from_accelerations
+    from regen_suspension.control.closed_loop import _simulator, measurements
+    from regen_suspension.control.controllers import tyre_deflection_from_accelerations
 
     sim = _simulator(PRESET, CAR, None)
     sim.reset([IsoRoad(road_class=c).profile(600.0, np.random.default_rng(0)) for c in "BCD"], 20.0)
@@ -204,7 +204,7 @@ def test_the_tyre_deflection_from_the_accelerometers_follows_the_true_one():
 
 
 def test_the_lqr_runs_on_sensors_and_stays_close_to_its_full_state_self():
-    from regen_suspension.agents.controllers import ClippedLqr
+    from regen_suspension.control.controllers import ClippedLqr
 
     roads = _roads("C", range(3), 25.0)
     law = ClippedLqr()

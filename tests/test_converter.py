@@ -8,15 +8,15 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
+from regen_suspension.designs.presets import vehicle_scale_rsa
+from regen_suspension.engine import layout as L
 from regen_suspension.metrics.energy import energy_metrics_from_sums
-from regen_suspension.physics import layout as L
-from regen_suspension.physics.absorber import RegenerativeAbsorber
-from regen_suspension.physics.battery import Battery
-from regen_suspension.physics.converter import Converter
-from regen_suspension.physics.generator import ResistiveGenerator
-from regen_suspension.physics.presets import vehicle_scale_rsa
-from regen_suspension.physics.road import IsoRoad
-from regen_suspension.physics.simulator import QuarterCarSimulator
+from regen_suspension.models.absorber import RegenerativeAbsorber
+from regen_suspension.models.battery import Battery
+from regen_suspension.models.converter import Converter
+from regen_suspension.models.generator import ResistiveGenerator
+from regen_suspension.models.road import IsoRoad
+from regen_suspension.simulation.simulator import QuarterCarSimulator
 
 CONVERTER = Converter(
     bus_voltage_v=48.0,
@@ -172,8 +172,8 @@ def test_battery_must_sit_on_the_converters_bus(battery, match):
 
 def test_kernel_books_the_converter_columns():
     """The compiled right-hand side's converter and brake columns against the model."""
-    from regen_suspension.physics.dynamics import rhs_batch
-    from regen_suspension.physics.quarter_car import QuarterCar, car_kernel_parameters
+    from regen_suspension.engine.dynamics import rhs_batch
+    from regen_suspension.models.quarter_car import QuarterCar, car_kernel_parameters
 
     absorber = absorber_with(machine())
     preset = vehicle_scale_rsa()
@@ -205,7 +205,7 @@ def test_above_the_bus_the_bridges_diodes_conduct_whatever_the_command():
     EMF e = k ω exceeds the bus's 48/√2 V, so the diodes conduct (e - 48/√2)/|Z|, |Z| =
     sqrt(R_a² + (p L ω)²) (p = 3, L = 0.107 mH: the reactance dominates); below it the open
     circuit holds; the current limit does not apply to the diodes."""
-    from regen_suspension.physics.presets import CONTROLLED_SPEED_RAD_S, vehicle_rsa_v1
+    from regen_suspension.designs.presets import CONTROLLED_SPEED_RAD_S, vehicle_rsa_v1
 
     gen = vehicle_rsa_v1().absorber.generator
     k, r_a = gen.emf_constant_v_s_per_rad, gen.armature_resistance_ohm

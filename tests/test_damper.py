@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from regen_suspension.physics.damper import HydraulicDamper, LinearDamper
+from regen_suspension.models.damper import HydraulicDamper, LinearDamper
 
 
 def test_linear_damper():

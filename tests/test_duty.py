@@ -10,16 +10,11 @@ import pytest
 from click.testing import CliRunner
 
 from regen_suspension.cli import main
-from regen_suspension.experiments.duty import (
-    RPM_PER_RAD_S,
-    duty_samples,
-    run_duty,
-    stroke_derivatives,
-)
-from regen_suspension.physics.layout import N_TRACE, SENSOR_NAMES, TRACE_NAMES
-from regen_suspension.physics.presets import vehicle_scale_rsa
-from regen_suspension.physics.road import IsoRoad
-from regen_suspension.physics.simulator import QuarterCarSimulator
+from regen_suspension.designs.presets import vehicle_scale_rsa
+from regen_suspension.engine.layout import N_TRACE, SENSOR_NAMES, TRACE_NAMES
+from regen_suspension.models.road import IsoRoad
+from regen_suspension.simulation.simulator import QuarterCarSimulator
+from regen_suspension.studies.duty import RPM_PER_RAD_S, duty_samples, run_duty, stroke_derivatives
 
 
 def test_stroke_derivatives_are_exact_for_a_quadratic():

@@ -11,11 +11,11 @@ import pytest
 from pydantic import ValidationError
 
 import regen_suspension  # noqa: F401  (registers the environments)
+from regen_suspension.designs import presets
 from regen_suspension.envs import ENV_ID
 from regen_suspension.envs.env import QuarterCarRSAEnv
 from regen_suspension.envs.spec import QuarterCarEnvConfig, load_env_config
 from regen_suspension.envs.vector_env import QuarterCarRSAVectorEnv
-from regen_suspension.physics import presets
 
 SHORT = {"episode_duration_s": 1.0}
 
@@ -124,7 +124,7 @@ def wk_reference_zoh(sample_rate_hz: float):
 def recorded_episode(config, seed, actions, options=None):
     """Run the env recording every physics sample and the harvested energy at each step's
     end (the simulator's own ledger); the recording does not change the run."""
-    from regen_suspension.physics.simulator import E_HARVESTED, TRACE_NAMES
+    from regen_suspension.simulation.simulator import E_HARVESTED, TRACE_NAMES
 
     env = QuarterCarRSAEnv(config)
     sim = env.task.sim

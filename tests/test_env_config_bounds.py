@@ -15,8 +15,8 @@ from pydantic import ValidationError
 from regen_suspension.envs import spec
 from regen_suspension.envs.env import QuarterCarRSAEnv
 from regen_suspension.envs.spec import QuarterCarEnvConfig
-from regen_suspension.physics import limits
-from regen_suspension.physics.road import ISO_CLASSES
+from regen_suspension.models import limits
+from regen_suspension.models.road import ISO_CLASSES
 
 # field -> (the config with value v, what the error names, the accepted range)
 BOUNDED = {

@@ -12,13 +12,13 @@ import numpy as np
 import pytest
 
 import regen_suspension
+from regen_suspension.designs import presets
+from regen_suspension.engine.layout import S_TIME, SENSOR_NAMES, ZS, ZU
 from regen_suspension.envs.env import QuarterCarRSAEnv
 from regen_suspension.envs.spec import QuarterCarEnvConfig
 from regen_suspension.envs.task import QuarterCarTask
-from regen_suspension.physics import presets
-from regen_suspension.physics.layout import S_TIME, SENSOR_NAMES, ZS, ZU
-from regen_suspension.physics.road import IsoRoad
-from regen_suspension.physics.simulator import QuarterCarSimulator
+from regen_suspension.models.road import IsoRoad
+from regen_suspension.simulation.simulator import QuarterCarSimulator
 
 SHORT = {"episode_duration_s": 1.0}
 
@@ -137,7 +137,7 @@ def test_the_env_layer_reads_the_simulator_only_through_its_api():
     private = {name: files for name, files in used.items() if name not in public}
     assert not private, private
     for path in (package / "envs").glob("*.py"):
-        assert "physics.simulator import (" not in path.read_text(), path.name  # layout
+        assert "simulation.simulator import (" not in path.read_text(), path.name  # layout
 
 
 def _inductive():

@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 
 import regen_suspension  # noqa: F401  (registers the envs)
+from regen_suspension.designs.load_map import LoadMap
+from regen_suspension.designs.presets import V1_NOMINAL_DAMPING_N_S_PER_M, vehicle_rsa_v1
 from regen_suspension.envs import ENV_ID, ENV_ID_V1
 from regen_suspension.envs.spec import QuarterCarEnvConfig, load_env_config
-from regen_suspension.experiments.statistics import lower_hull, weight_range
-from regen_suspension.physics.load_map import LoadMap
-from regen_suspension.physics.presets import V1_NOMINAL_DAMPING_N_S_PER_M, vehicle_rsa_v1
+from regen_suspension.studies.statistics import lower_hull, weight_range
 
 
 def _make(env_id, **kwargs):
@@ -101,7 +101,7 @@ def test_the_multi_objective_id_returns_the_reward_terms_as_a_vector():
 
 
 def test_the_vehicle_is_a_preset_name_or_its_parameters():
-    from regen_suspension.physics.presets import VEHICLES
+    from regen_suspension.designs.presets import VEHICLES
 
     heavy = VEHICLES["passenger_v1"].model_dump(mode="json")
     heavy["sprung_mass_kg"] = 1.2 * heavy["sprung_mass_kg"]
@@ -124,8 +124,8 @@ RANDOM = {"randomize": {"payload_kg": [-50.0, 100.0], "tire_stiffness_scale": [0
 
 
 def test_the_corner_is_drawn_per_episode_and_reaches_the_physics():
-    from regen_suspension.physics.presets import VEHICLES
-    from regen_suspension.physics.quarter_car import car_kernel_parameters
+    from regen_suspension.designs.presets import VEHICLES
+    from regen_suspension.models.quarter_car import car_kernel_parameters
 
     base = VEHICLES["passenger_v1"]
     env = _make(ENV_ID_V1, overrides=RANDOM)
@@ -168,10 +168,10 @@ def test_bad_randomization_ranges_are_named(randomize, message):
 
 
 def test_reset_cars_checks_the_corners_it_is_given():
-    from regen_suspension.physics.presets import VEHICLES
-    from regen_suspension.physics.quarter_car import EndStops
-    from regen_suspension.physics.road import IsoRoad
-    from regen_suspension.physics.simulator import QuarterCarSimulator
+    from regen_suspension.designs.presets import VEHICLES
+    from regen_suspension.models.quarter_car import EndStops
+    from regen_suspension.models.road import IsoRoad
+    from regen_suspension.simulation.simulator import QuarterCarSimulator
 
     preset = vehicle_rsa_v1()
     sim = QuarterCarSimulator(preset.absorber, vehicle=VEHICLES["passenger_v1"],
@@ -192,7 +192,7 @@ def test_the_body_velocity_estimate_is_the_sensor_laws_estimator_on_the_accelero
     """The channel equals BodyVelocityEstimator (the sensor laws' code, from rest) fed the
     observed accelerometer, through steps and an autoreset; and it tracks the true body
     velocity above the cutoff (correlation with full state's v_s over a class-C episode)."""
-    from regen_suspension.agents.controllers import BodyVelocityEstimator, ControllerState
+    from regen_suspension.control.controllers import BodyVelocityEstimator, ControllerState
     from regen_suspension.envs.vector_env import QuarterCarRSAVectorEnv
 
     overrides = {"episode_duration_s": 2.0}
@@ -236,8 +236,8 @@ def test_the_estimate_needs_sensors():
 def test_the_rsa_by_inline_parameters_is_the_preset_and_an_edit_changes_it():
     """A spec's RSA as parameters (InlineRsa): the preset's own give the same episode bit for
     bit; a generator with 1.1x the armature resistance harvests less; a bad key is named."""
+    from regen_suspension.designs.presets import RSA_PRESETS
     from regen_suspension.envs.spec import InlineRsa
-    from regen_suspension.physics.presets import RSA_PRESETS
 
     inline = InlineRsa.of(RSA_PRESETS["vehicle_v1"]()).model_dump(mode="json")
     edited = {**inline, "absorber": {**inline["absorber"], "generator": {

@@ -10,8 +10,8 @@ from click.testing import CliRunner
 from pydantic import ValidationError
 
 from regen_suspension.cli import main
-from regen_suspension.experiments.evaluate import EvaluateSpec, confidence, evaluate
-from regen_suspension.experiments.tuning import load_baselines
+from regen_suspension.studies.evaluate import EvaluateSpec, confidence, evaluate
+from regen_suspension.studies.tuning import load_baselines
 
 
 def test_the_cells_json_has_the_resolved_gains_the_intervals_and_the_seeds():

@@ -15,14 +15,14 @@ from click.testing import CliRunner
 from stable_baselines3.common.vec_env import VecFrameStack
 
 from regen_suspension import __version__
-from regen_suspension.agents.closed_loop import rollout
-from regen_suspension.agents.export import OPSET, ExportedController
-from regen_suspension.agents.numpy_policy import NumpyPolicy
-from regen_suspension.agents.policy import PolicyController, TrainedPolicy, policy_digest
-from regen_suspension.agents.sb3_vec_env import QuarterCarSB3VecEnv
 from regen_suspension.cli import main
-from regen_suspension.physics.presets import VEHICLES, vehicle_rsa_v1
-from regen_suspension.physics.road import IsoRoad
+from regen_suspension.control.closed_loop import rollout
+from regen_suspension.designs.presets import VEHICLES, vehicle_rsa_v1
+from regen_suspension.models.road import IsoRoad
+from regen_suspension.rl.export import OPSET, ExportedController
+from regen_suspension.rl.numpy_policy import NumpyPolicy
+from regen_suspension.rl.policy import PolicyController, TrainedPolicy, policy_digest
+from regen_suspension.rl.sb3_vec_env import QuarterCarSB3VecEnv
 
 POLICY = "v1-energy0.0125"
 

@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from regen_suspension.physics.presets import vehicle_scale_rsa
-from regen_suspension.physics.quarter_car import EndStops, QuarterCar
-from regen_suspension.physics.road import IsoRoad
-from regen_suspension.physics.simulator import (
+from regen_suspension.designs.presets import vehicle_scale_rsa
+from regen_suspension.models.quarter_car import EndStops, QuarterCar
+from regen_suspension.models.road import IsoRoad
+from regen_suspension.simulation.simulator import (
     FAILURE_NONE,
     FAILURE_STROKE,
     QuarterCarSimulator,

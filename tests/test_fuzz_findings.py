@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
+from regen_suspension.designs.presets import vehicle_scale_rsa
 from regen_suspension.envs.env import QuarterCarRSAEnv
 from regen_suspension.metrics.energy import energy_metrics_from_sums
-from regen_suspension.physics.presets import vehicle_scale_rsa
-from regen_suspension.physics.road import IsoRoad
-from regen_suspension.physics.simulator import QuarterCarSimulator, SimulationConfig
+from regen_suspension.models.road import IsoRoad
+from regen_suspension.simulation.simulator import QuarterCarSimulator, SimulationConfig
 
 LEDGER_TOLERANCE = 1e-4
 

@@ -10,14 +10,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from regen_suspension.designs.presets import vehicle_scale_rsa
+from regen_suspension.engine import layout as L
+from regen_suspension.engine.dynamics import rhs_batch
 from regen_suspension.metrics.energy import energy_metrics_from_sums
-from regen_suspension.physics import layout as L
-from regen_suspension.physics.dynamics import rhs_batch
-from regen_suspension.physics.gears import EpicyclicGear
-from regen_suspension.physics.presets import vehicle_scale_rsa
-from regen_suspension.physics.quarter_car import QuarterCar, car_kernel_parameters
-from regen_suspension.physics.road import IsoRoad
-from regen_suspension.physics.simulator import QuarterCarSimulator
+from regen_suspension.models.gears import EpicyclicGear
+from regen_suspension.models.quarter_car import QuarterCar, car_kernel_parameters
+from regen_suspension.models.road import IsoRoad
+from regen_suspension.simulation.simulator import QuarterCarSimulator
 
 PRESET = vehicle_scale_rsa()
 
@@ -117,6 +117,6 @@ def test_generator_torque_model_is_the_default_and_unchanged():
     """The original loss model stays the default (the published presets use it)."""
     assert EpicyclicGear(stages=PRESET.absorber.gear.stages).loss_model == "generator_torque"
     _, params = PRESET.absorber.kernel_parameters()
-    from regen_suspension.physics.absorber import A_DRAGC, A_DRAGV, A_TRANSMITTED
+    from regen_suspension.models.absorber import A_DRAGC, A_DRAGV, A_TRANSMITTED
 
     assert params[A_TRANSMITTED] == 0.0 and params[A_DRAGC] == params[A_DRAGV] == 0.0

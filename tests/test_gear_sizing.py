@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from regen_suspension.physics.gear_sizing import (
+from regen_suspension.designs.gear_sizing import (
     ISO_54_MODULES_M,
     ZONE_FACTOR,
     SizingRule,

@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 from pydantic import ValidationError
 
-from regen_suspension.physics.gears import EpicyclicGear, PlanetaryStage
-from regen_suspension.physics.prototype import prototype_gear
+from regen_suspension.models.gears import EpicyclicGear, PlanetaryStage
+from regen_suspension.models.prototype import prototype_gear
 
 STAGE = dict(
     sun_teeth=14,

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from regen_suspension.physics.generator import (
+from regen_suspension.models.generator import (
     ResistiveGenerator,
     TestBenchGenerator,
     calibrate_to_test_bench,

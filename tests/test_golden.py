@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from regen_suspension.envs.env import QuarterCarRSAEnv
-from regen_suspension.experiments.simulate import SimulateSpec, simulate
+from regen_suspension.studies.simulate import SimulateSpec, simulate
 
 GOLDEN = {
     "env_v0": "d45ff2c3e11e584458e6fd8fa9c585b66f1b84014a6c6cd25a4ab66940d99ca0",

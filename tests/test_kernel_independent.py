@@ -9,23 +9,23 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from regen_suspension.designs.presets import vehicle_scale_rsa
+from regen_suspension.engine import layout as L
+from regen_suspension.engine.dynamics import port_batch, rhs_batch
+from regen_suspension.engine.integrator import etd_coefficients, phi_functions
 from regen_suspension.metrics.energy import energy_metrics_from_sums
 from regen_suspension.metrics.iso2631 import wk_analog
 from regen_suspension.metrics.ride import ride_metrics_from_sums
-from regen_suspension.physics import layout as L
-from regen_suspension.physics.absorber import Friction
-from regen_suspension.physics.damper import HydraulicDamper, LinearDamper
-from regen_suspension.physics.dynamics import port_batch, rhs_batch
-from regen_suspension.physics.integrator import etd_coefficients, phi_functions
-from regen_suspension.physics.presets import vehicle_scale_rsa
-from regen_suspension.physics.quarter_car import (
+from regen_suspension.models.absorber import Friction
+from regen_suspension.models.damper import HydraulicDamper, LinearDamper
+from regen_suspension.models.quarter_car import (
     QuarterCar,
     car_kernel_parameters,
     stop_elastic,
     stop_force,
 )
-from regen_suspension.physics.road import BumpRoad, IsoRoad, road_sample
-from regen_suspension.physics.simulator import QuarterCarSimulator, SimulationConfig
+from regen_suspension.models.road import BumpRoad, IsoRoad, road_sample
+from regen_suspension.simulation.simulator import QuarterCarSimulator, SimulationConfig
 
 PRESET = vehicle_scale_rsa()
 CAR = QuarterCar()

@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 from scipy.integrate import quad, solve_ivp
 
-from regen_suspension.physics import layout as L
-from regen_suspension.physics.damper import LinearDamper
-from regen_suspension.physics.dynamics import port_batch, rhs_batch
-from regen_suspension.physics.integrator import (
+from regen_suspension.designs.presets import vehicle_scale_rsa
+from regen_suspension.engine import layout as L
+from regen_suspension.engine.dynamics import port_batch, rhs_batch
+from regen_suspension.engine.integrator import (
     DAMPING_STEP,
     KINK_SUBSTEPS,
     N_ROWS,
@@ -28,8 +28,8 @@ from regen_suspension.physics.integrator import (
     _substeps,
     energies,
 )
-from regen_suspension.physics.presets import vehicle_scale_rsa
-from regen_suspension.physics.quarter_car import (
+from regen_suspension.models.damper import LinearDamper
+from regen_suspension.models.quarter_car import (
     V_BUMP,
     V_CT,
     V_DELTA0,
@@ -40,8 +40,8 @@ from regen_suspension.physics.quarter_car import (
     car_kernel_parameters,
     stop_elastic,
 )
-from regen_suspension.physics.road import BumpRoad, IsoRoad, road_sample
-from regen_suspension.physics.simulator import (
+from regen_suspension.models.road import BumpRoad, IsoRoad, road_sample
+from regen_suspension.simulation.simulator import (
     FAILURE_STROKE,
     QuarterCarSimulator,
     SimulationConfig,

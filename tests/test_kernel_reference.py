@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from kernel_reference import REFERENCE, all_cases
 
-from regen_suspension.physics.layout import S_FINE_STEPS
+from regen_suspension.engine.layout import S_FINE_STEPS
 
 RECORDED = json.loads(REFERENCE.read_text())
 
@@ -40,9 +40,9 @@ def test_a_cars_results_do_not_depend_on_its_chunk():
     """The same seven cars (three absorbers' worth of states: rough roads, stops, sub-steps,
     open circuit) alone, and at the head of batches of 100 and 300 cars (chunks of 8, 16 and
     32 cars, the serial and the parallel kernel) end in the same bits."""
-    from regen_suspension.physics.presets import vehicle_scale_rsa
-    from regen_suspension.physics.road import IsoRoad
-    from regen_suspension.physics.simulator import QuarterCarSimulator
+    from regen_suspension.designs.presets import vehicle_scale_rsa
+    from regen_suspension.models.road import IsoRoad
+    from regen_suspension.simulation.simulator import QuarterCarSimulator
 
     rsa = vehicle_scale_rsa()
     rng = np.random.default_rng(5)
@@ -69,9 +69,9 @@ def test_a_batch_ends_in_the_same_bits_on_one_thread_and_on_two():
     thread, its clock moved by the run."""
     import numba
 
-    from regen_suspension.physics.presets import vehicle_scale_rsa
-    from regen_suspension.physics.road import IsoRoad
-    from regen_suspension.physics.simulator import QuarterCarSimulator
+    from regen_suspension.designs.presets import vehicle_scale_rsa
+    from regen_suspension.models.road import IsoRoad
+    from regen_suspension.simulation.simulator import QuarterCarSimulator
 
     rsa = vehicle_scale_rsa()
     rng = np.random.default_rng(6)

@@ -1,4 +1,4 @@
-"""The operating envelope (physics/limits.py): speed, duration and step bounds of the specs, the
+"""The operating envelope (models/limits.py): speed, duration and step bounds of the specs, the
 road generator's memory limit and its unchanged realizations."""
 
 from __future__ import annotations
@@ -14,10 +14,10 @@ import pytest
 from pydantic import ValidationError
 
 from regen_suspension.envs.spec import QuarterCarEnvConfig
-from regen_suspension.experiments.simulate import SimulateSpec, simulate
 from regen_suspension.metrics.iso2631 import wk_discrete
-from regen_suspension.physics import limits
-from regen_suspension.physics.road import BumpRoad, IsoRoad, SineRoad, StepRoad
+from regen_suspension.models import limits
+from regen_suspension.models.road import BumpRoad, IsoRoad, SineRoad, StepRoad
+from regen_suspension.studies.simulate import SimulateSpec, simulate
 
 # sha256 of elevation_m.tobytes(), recorded with the portable generator (issue 21: the same
 # on every host, natively and under tests/cpu_levels.py's emulations):
@@ -97,7 +97,7 @@ def test_the_longest_simulate_road_is_within_the_limit():
 PEAK_SCRIPT = """
 import gc, sys
 import numpy as np
-from regen_suspension.physics.road import IsoRoad
+from regen_suspension.models.road import IsoRoad
 
 def status(key):  # this process's memory (bytes): VmRSS now, VmHWM its peak since the reset
     with open("/proc/self/status") as lines:

@@ -1,4 +1,4 @@
-"""The damping-to-load map (physics.load_map) against the absorber's force, compiled and numpy,
+"""The damping-to-load map (designs.load_map) against the absorber's force, compiled and numpy,
 at random strokes and loads; and the environment's action map built on it."""
 
 from __future__ import annotations
@@ -6,14 +6,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from regen_suspension.designs.load_map import LoadMap
+from regen_suspension.designs.presets import RSA_PRESETS, RsaPreset
+from regen_suspension.engine.dynamics import port_batch
 from regen_suspension.envs.spec import QuarterCarEnvConfig
 from regen_suspension.envs.task import QuarterCarTask
-from regen_suspension.physics.absorber import Friction, RegenerativeAbsorber
-from regen_suspension.physics.dynamics import port_batch
-from regen_suspension.physics.gears import EpicyclicGear
-from regen_suspension.physics.load_map import LoadMap
-from regen_suspension.physics.presets import RSA_PRESETS, RsaPreset
-from regen_suspension.physics.quarter_car import Installation, QuarterCar
+from regen_suspension.models.absorber import Friction, RegenerativeAbsorber
+from regen_suspension.models.gears import EpicyclicGear
+from regen_suspension.models.quarter_car import Installation, QuarterCar
 
 PRESETS = list(RSA_PRESETS)
 

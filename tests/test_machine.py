@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from regen_suspension.physics.machine import SIEMENS_1FT7044
+from regen_suspension.models.machine import SIEMENS_1FT7044
 
 
 def test_datasheet_time_constant_is_the_catalogues():

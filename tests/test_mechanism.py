@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from regen_suspension.physics.mechanism import ArmMechanism, StrokeError
+from regen_suspension.models.mechanism import ArmMechanism, StrokeError
 
 GEOMETRIES = [
     ArmMechanism(),  # the paper's L_AB = L_CD = L_AD = 0.05 m

@@ -32,5 +32,5 @@ def test_a_child_process_keeps_the_keyed_cache_folder(tmp_path):
 
 def test_the_package_imports_with_numba_off():
     """NUMBA_DISABLE_JIT=1 (to debug in pure Python) must not break the import."""
-    assert _fresh("import regen_suspension.physics.integrator; print('ok')",
+    assert _fresh("import regen_suspension.engine.integrator; print('ok')",
                   NUMBA_DISABLE_JIT="1") == "ok"  # fmt: skip

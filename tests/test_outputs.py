@@ -11,13 +11,14 @@ from click.testing import CliRunner
 from PIL import Image
 from test_provenance import COMMIT, strict_loads
 
-import regen_suspension.experiments.paper as paper_module
-import regen_suspension.experiments.simulate as simulate_module
-import regen_suspension.experiments.validation as validation_module
-from regen_suspension import __version__, provenance
+import regen_suspension.studies.paper as paper_module
+import regen_suspension.studies.simulate as simulate_module
+import regen_suspension.studies.validation as validation_module
+from regen_suspension import __version__
 from regen_suspension.cli import main
-from regen_suspension.experiments import paper_report
-from regen_suspension.experiments.paper import PaperTestConfig, reproduce
+from regen_suspension.common import provenance
+from regen_suspension.studies import paper_report
+from regen_suspension.studies.paper import PaperTestConfig, reproduce
 
 FAST = PaperTestConfig(sweep_amplitudes_m=(0.005, 0.01, 0.02), sweep_frequencies_hz=(1.0, 3.0, 5.0))
 

@@ -53,7 +53,7 @@ def pip(*args: str, cwd: Path) -> None:
 
 PROBE = """
 import json, numpy as np, regen_suspension
-from regen_suspension.agents.policy import TrainedPolicy
+from regen_suspension.rl.policy import TrainedPolicy
 from regen_suspension.envs.spec import QuarterCarEnvConfig, available_specs, load_env_config
 from regen_suspension.envs.spec import spec_folder
 policy = TrainedPolicy("v1-seed0")  # a shipped policy, by name

@@ -14,8 +14,8 @@ from click.testing import CliRunner
 from pydantic import ValidationError
 
 from regen_suspension.cli import main
-from regen_suspension.experiments.paper import PUBLISHED, PaperTestConfig, reproduce
-from regen_suspension.experiments.paper_report import table_markdown
+from regen_suspension.studies.paper import PUBLISHED, PaperTestConfig, reproduce
+from regen_suspension.studies.paper_report import table_markdown
 
 FAST = PaperTestConfig(sweep_amplitudes_m=(0.005, 0.01, 0.02), sweep_frequencies_hz=(1.0, 3.0, 5.0))
 
@@ -82,7 +82,7 @@ def test_table_lists_every_figure(rep):
 
 
 def test_cli_json_and_files(tmp_path, monkeypatch):
-    import regen_suspension.experiments.paper as paper_module
+    import regen_suspension.studies.paper as paper_module
 
     monkeypatch.setattr(paper_module, "PaperTestConfig", lambda: FAST)
     result = CliRunner().invoke(main, ["paper", "--out", str(tmp_path), "--json"])
@@ -153,7 +153,7 @@ def test_bad_test_config_names_the_field(data, field):
 
 
 def test_amplitude_beyond_the_stroke_is_a_clear_error():
-    from regen_suspension.physics.mechanism import StrokeError
+    from regen_suspension.models.mechanism import StrokeError
 
     with pytest.raises(StrokeError, match="outside the open stroke interval"):
         reproduce(PaperTestConfig(amplitude_m=0.03))

@@ -8,9 +8,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from regen_suspension.config import ConfigFileError
-from regen_suspension.experiments import benchmark as B
-from regen_suspension.experiments import benchmark_report as R
+from regen_suspension.common.config import ConfigFileError
+from regen_suspension.studies import benchmark as B
+from regen_suspension.studies import benchmark_report as R
 
 SPEC = """\
 name: probe

@@ -14,8 +14,8 @@ matplotlib.use("svg")
 import gymnasium as gym
 import numpy as np
 import regen_suspension
-from regen_suspension.experiments import paper_report, simulate
-from regen_suspension.experiments.paper import PaperTestConfig, reproduce
+from regen_suspension.studies import paper_report, simulate
+from regen_suspension.studies.paper import PaperTestConfig, reproduce
 from regen_suspension.envs import render
 
 out = Path(sys.argv[1])

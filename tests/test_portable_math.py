@@ -12,7 +12,7 @@ import numba
 import numpy as np
 import pytest
 
-from regen_suspension import portable_math as pm
+from regen_suspension.numerics import portable_math as pm
 
 mpmath.mp.prec = 200
 pytestmark = pytest.mark.bits

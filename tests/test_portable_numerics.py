@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from scipy import linalg, signal, stats
 
-from regen_suspension import portable_fft, portable_linalg
-from regen_suspension.experiments.statistics import best_damping, student_t_quantile
 from regen_suspension.metrics import iso2631
+from regen_suspension.numerics import portable_fft, portable_linalg
+from regen_suspension.studies.statistics import best_damping, student_t_quantile
 
 
 @pytest.mark.parametrize("n", [4, 8, 64, 1024, 1 << 15])
@@ -98,7 +98,7 @@ def test_solve_refuses_a_singular_matrix():
 
 
 def test_the_portable_actor_is_torchs_and_rows_do_not_depend_on_their_batch():
-    from regen_suspension.agents.policy import TrainedPolicy, mlp_forward
+    from regen_suspension.rl.policy import TrainedPolicy, mlp_forward
 
     policy = TrainedPolicy("v1-seed0")
     obs = np.random.default_rng(0).normal(size=(33, policy.observation_size)).astype(np.float32)

@@ -1,4 +1,4 @@
-"""The PPO study's report (experiments.ppo_report) on a small benchmark with three tiny
+"""The PPO study's report (studies.ppo_report) on a small benchmark with three tiny
 policies: its aggregates recomputed from the runs by hand, and its dominance logic on a
 constructed front."""
 
@@ -11,11 +11,11 @@ import pandas as pd
 import pytest
 from click.testing import CliRunner
 
-from regen_suspension.agents.policy import export_policy
-from regen_suspension.agents.training import train
 from regen_suspension.cli import main
-from regen_suspension.experiments import ppo_report
-from regen_suspension.experiments.statistics import paired_change
+from regen_suspension.rl.policy import export_policy
+from regen_suspension.rl.training import train
+from regen_suspension.studies import ppo_report
+from regen_suspension.studies.statistics import paired_change
 
 TINY = """\
 regen_suspension/QuarterCarRSA-v1:

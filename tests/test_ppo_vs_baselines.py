@@ -13,9 +13,9 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from regen_suspension.agents.policy import policy_digest, resolve_policy
-from regen_suspension.experiments import benchmark as B
-from regen_suspension.experiments import benchmark_report as R
+from regen_suspension.rl.policy import policy_digest, resolve_policy
+from regen_suspension.studies import benchmark as B
+from regen_suspension.studies import benchmark_report as R
 
 STUDY = Path(__file__).resolve().parents[1] / "experiments" / "ppo_vs_baselines"
 FOLDERS = (STUDY, STUDY / "mass_plus20", STUDY / "mass_minus20")

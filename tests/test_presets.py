@@ -7,8 +7,8 @@ import itertools
 import numpy as np
 import pytest
 
-from regen_suspension.physics.presets import RSA_PRESETS, VEHICLES, passive_absorber
-from regen_suspension.physics.quarter_car import QuarterCar
+from regen_suspension.designs.presets import RSA_PRESETS, VEHICLES, passive_absorber
+from regen_suspension.models.quarter_car import QuarterCar
 
 
 def wheel_damping(preset, load_ohm, wheel_speed=0.5):
@@ -73,9 +73,9 @@ def test_passive_presets():
 
 # -- the v1 design (docs/physics.md §8.2) --------------------------------------------------------
 def test_v1_nominal_load_sets_the_reference_damping_and_the_rotor_follows_t_mech():
-    from regen_suspension.physics.load_map import LoadMap
-    from regen_suspension.physics.machine import SIEMENS_1FT7044
-    from regen_suspension.physics.presets import vehicle_rsa_v1
+    from regen_suspension.designs.load_map import LoadMap
+    from regen_suspension.designs.presets import vehicle_rsa_v1
+    from regen_suspension.models.machine import SIEMENS_1FT7044
 
     preset = vehicle_rsa_v1()
     lm = LoadMap.of(preset)
@@ -96,13 +96,13 @@ def test_v1_nominal_load_sets_the_reference_damping_and_the_rotor_follows_t_mech
 def test_v1_stages_make_the_catalogue_efficiency_at_their_rating():
     """1/η = 1 + μ_k + T_0/T_N at the stage's fast-shaft rated torque T_N (the machine's
     23 N m reflected) and 3000 rpm: the catalogue's 97 %."""
-    from regen_suspension.physics.machine import SIEMENS_1FT7044
-    from regen_suspension.physics.presets import (
+    from regen_suspension.designs.presets import (
         BUS_VOLTAGE_V,
         CONTROLLED_SPEED_RAD_S,
         DRAG_REFERENCE_SPEED_RAD_S,
         sized_gear,
     )
+    from regen_suspension.models.machine import SIEMENS_1FT7044
 
     machine = SIEMENS_1FT7044.rewound_for_bus(BUS_VOLTAGE_V, CONTROLLED_SPEED_RAD_S)
     gear, sizings = sized_gear(machine)
@@ -119,7 +119,7 @@ def test_v1_stages_make_the_catalogue_efficiency_at_their_rating():
 
 
 def test_v1_corner_carries_the_absorbers_mass_and_tyre_damping():
-    from regen_suspension.physics.presets import VEHICLES, rsa_v1_masses
+    from regen_suspension.designs.presets import VEHICLES, rsa_v1_masses
 
     base, v1 = VEHICLES["passenger"], VEHICLES["passenger_v1"]
     sprung, unsprung = rsa_v1_masses()
@@ -131,10 +131,10 @@ def test_v1_corner_carries_the_absorbers_mass_and_tyre_damping():
 
 
 def test_v1_runs_on_class_d_with_its_ledger_closed():
+    from regen_suspension.designs.presets import VEHICLES, vehicle_rsa_v1
     from regen_suspension.metrics.energy import energy_metrics_from_sums
-    from regen_suspension.physics.presets import VEHICLES, vehicle_rsa_v1
-    from regen_suspension.physics.road import IsoRoad
-    from regen_suspension.physics.simulator import QuarterCarSimulator
+    from regen_suspension.models.road import IsoRoad
+    from regen_suspension.simulation.simulator import QuarterCarSimulator
 
     preset = vehicle_rsa_v1()
     sim = QuarterCarSimulator(preset.absorber, vehicle=VEHICLES["passenger_v1"],

@@ -13,8 +13,9 @@ from pathlib import Path
 import pytest
 
 import regen_suspension
-from regen_suspension import __version__, provenance
-from regen_suspension.provenance import (
+from regen_suspension import __version__
+from regen_suspension.common import provenance
+from regen_suspension.common.provenance import (
     OutputLocationError,
     check_output_file,
     check_output_folder,
@@ -304,7 +305,7 @@ def test_core_works_without_the_training_extra():
     code = (
         "import sys; sys.modules['gymnasium'] = None\n"
         "import regen_suspension\n"
-        "from regen_suspension.physics.simulator import QuarterCarSimulator\n"
+        "from regen_suspension.simulation.simulator import QuarterCarSimulator\n"
         "from regen_suspension.cli import main\n"
         "assert 'torch' not in sys.modules and 'stable_baselines3' not in sys.modules\n"
     )

@@ -10,20 +10,20 @@ import dataclasses
 import numpy as np
 import pytest
 
-from regen_suspension.metrics.energy import energy_metrics_from_sums
-from regen_suspension.physics.damper import LinearDamper
-from regen_suspension.physics.dynamics import port_batch
-from regen_suspension.physics.machine import SIEMENS_1FT7044
-from regen_suspension.physics.presets import (
+from regen_suspension.designs.presets import (
     BATTERY_48V,
     BUS_VOLTAGE_V,
     CONTROLLED_SPEED_RAD_S,
     passenger_v1,
     vehicle_rsa_v1,
 )
-from regen_suspension.physics.quarter_car import V_X0, QuarterCar, car_kernel_parameters
-from regen_suspension.physics.road import IsoRoad
-from regen_suspension.physics.simulator import QuarterCarSimulator, StrokeLimitError
+from regen_suspension.engine.dynamics import port_batch
+from regen_suspension.metrics.energy import energy_metrics_from_sums
+from regen_suspension.models.damper import LinearDamper
+from regen_suspension.models.machine import SIEMENS_1FT7044
+from regen_suspension.models.quarter_car import V_X0, QuarterCar, car_kernel_parameters
+from regen_suspension.models.road import IsoRoad
+from regen_suspension.simulation.simulator import QuarterCarSimulator, StrokeLimitError
 
 LEDGER_TOLERANCE = 1e-4
 PORT_INERTANCE, PORT_D_INERTANCE = 0, 12  # port_batch's columns

@@ -11,11 +11,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from regen_suspension.designs.presets import vehicle_scale_rsa
 from regen_suspension.metrics.energy import energy_metrics_from_sums
-from regen_suspension.physics.presets import vehicle_scale_rsa
-from regen_suspension.physics.quarter_car import QuarterCar
-from regen_suspension.physics.road import IsoRoad
-from regen_suspension.physics.simulator import QuarterCarSimulator, SimulationConfig
+from regen_suspension.models.quarter_car import QuarterCar
+from regen_suspension.models.road import IsoRoad
+from regen_suspension.simulation.simulator import QuarterCarSimulator, SimulationConfig
 
 LEDGER_TOLERANCE = 1e-4
 KNOWN_LIMIT = pytest.mark.xfail(
@@ -125,7 +125,7 @@ def test_an_inductive_armature_at_its_current_rating_matches_dop853():
     sys.path.insert(0, str(Path(__file__).parent))
     from test_kernel_independent import _deviations, _reference_run
 
-    from regen_suspension.physics.road import BumpRoad
+    from regen_suspension.models.road import BumpRoad
 
     rsa = vehicle_scale_rsa()
     machine = rsa.absorber.generator.model_copy(

@@ -10,7 +10,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from regen_suspension.experiments.sweep import SweepSpec, load_sweep
+from regen_suspension.studies.sweep import SweepSpec, load_sweep
 
 STUDY = Path(__file__).resolve().parents[1] / "experiments" / "reward_weight_sweep"
 KEY = "override.reward.weights.energy"

@@ -7,9 +7,8 @@ import pytest
 from pydantic import ValidationError
 
 from regen_suspension.envs.spec import QuarterCarEnvConfig
-from regen_suspension.experiments.validation import road_class_check, road_spectrum_check
-from regen_suspension.physics.damper import LinearDamper
-from regen_suspension.physics.road import (
+from regen_suspension.models.damper import LinearDamper
+from regen_suspension.models.road import (
     ISO_CLASSES,
     BumpRoad,
     IsoRoad,
@@ -20,7 +19,8 @@ from regen_suspension.physics.road import (
     class_gd_n0,
     classify,
 )
-from regen_suspension.physics.simulator import QuarterCarSimulator, SimulationConfig
+from regen_suspension.simulation.simulator import QuarterCarSimulator, SimulationConfig
+from regen_suspension.studies.validation import road_class_check, road_spectrum_check
 
 
 def test_class_values_are_the_iso_geometric_means():
@@ -112,7 +112,7 @@ def test_interpolation_passes_through_the_samples_with_a_continuous_slope():
     np.testing.assert_allclose(
         profile.elevation_at(profile.distance_m[:100]), profile.elevation_m[:100], atol=1e-15
     )
-    from regen_suspension.physics.road import road_sample
+    from regen_suspension.models.road import road_sample
 
     ds = profile.spacing_m
     for j in (5, 50, 500):

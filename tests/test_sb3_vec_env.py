@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from regen_suspension.agents.sb3_vec_env import QuarterCarSB3VecEnv
+from regen_suspension.designs import presets
 from regen_suspension.envs.env import QuarterCarRSAEnv
-from regen_suspension.physics import presets
-from regen_suspension.physics.quarter_car import EndStops, QuarterCar
+from regen_suspension.models.quarter_car import EndStops, QuarterCar
+from regen_suspension.rl.sb3_vec_env import QuarterCarSB3VecEnv
 
 SHORT = {"episode_duration_s": 1.0}
 #: episodes ending at different steps: end-stop terminations on rough roads, truncations

@@ -1,4 +1,4 @@
-"""The sensitivity study (experiments/sensitivity.py): the best-load interpolation, the tornado's
+"""The sensitivity study (studies/sensitivity.py): the best-load interpolation, the tornado's
 spans, the variants changing what they name, and a small run whose README agrees with its
 results.json."""
 
@@ -9,8 +9,8 @@ import json
 import numpy as np
 import pytest
 
-from regen_suspension.experiments import sensitivity as S
-from regen_suspension.physics.presets import VEHICLES, vehicle_rsa_v1
+from regen_suspension.designs.presets import VEHICLES, vehicle_rsa_v1
+from regen_suspension.studies import sensitivity as S
 
 
 def test_best_damping_is_the_parabolas_vertex_in_log_damping():

@@ -7,16 +7,16 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from regen_suspension.experiments.validation import linear_car_check, power_law_check
+from regen_suspension.designs.presets import RSA_PRESETS, vehicle_scale_rsa
 from regen_suspension.metrics.energy import energy_metrics_from_sums
 from regen_suspension.metrics.ride import ride_metrics_from_signals, ride_metrics_from_sums
-from regen_suspension.physics.absorber import PaperForceModel, RegenerativeAbsorber
-from regen_suspension.physics.battery import Battery
-from regen_suspension.physics.damper import HydraulicDamper, LinearDamper
-from regen_suspension.physics.presets import RSA_PRESETS, vehicle_scale_rsa
-from regen_suspension.physics.quarter_car import Installation, QuarterCar
-from regen_suspension.physics.road import ISO_CLASSES, IsoRoad, SineRoad
-from regen_suspension.physics.simulator import QuarterCarSimulator, SimulationConfig
+from regen_suspension.models.absorber import PaperForceModel, RegenerativeAbsorber
+from regen_suspension.models.battery import Battery
+from regen_suspension.models.damper import HydraulicDamper, LinearDamper
+from regen_suspension.models.quarter_car import Installation, QuarterCar
+from regen_suspension.models.road import ISO_CLASSES, IsoRoad, SineRoad
+from regen_suspension.simulation.simulator import QuarterCarSimulator, SimulationConfig
+from regen_suspension.studies.validation import linear_car_check, power_law_check
 
 CAR = QuarterCar()
 DAMPING = 1200.0

@@ -1,28 +1,29 @@
-"""Source keys (``regen_suspension._sources``) follow the imports, not the file layout: a cache
-keyed by them is invalidated by an edit of any module its roots import, wherever it lies."""
+"""Source keys (``regen_suspension.common.sources``) follow the imports, not the file layout:
+a cache keyed by them is invalidated by an edit of any module its roots import, wherever it
+lies."""
 
 from __future__ import annotations
 
 import pytest
 
-from regen_suspension import _numba_cache, _sources
+from regen_suspension.common import numba_cache, sources
 
 
 @pytest.fixture
 def package(tmp_path, monkeypatch):
-    """A scratch package ``pkg`` that _sources scans instead of regen_suspension."""
+    """A scratch package ``pkg`` that sources scans instead of regen_suspension."""
     root = tmp_path / "pkg"
 
     def write(files: dict[str, str]):
         for name, text in files.items():
             (root / name).parent.mkdir(parents=True, exist_ok=True)
             (root / name).write_text(text)
-        _sources.package_modules.cache_clear()
+        sources.package_modules.cache_clear()
 
-    monkeypatch.setattr(_sources, "PACKAGE_DIR", root)
-    monkeypatch.setattr(_sources, "PACKAGE", "pkg")
+    monkeypatch.setattr(sources, "PACKAGE_DIR", root)
+    monkeypatch.setattr(sources, "PACKAGE", "pkg")
     yield write
-    _sources.package_modules.cache_clear()
+    sources.package_modules.cache_clear()
 
 
 FILES = {
@@ -41,20 +42,20 @@ FILES = {
 
 def test_the_closure_follows_relative_absolute_and_function_level_imports(package):
     package(FILES)
-    assert _sources.import_closure(["pkg.engine.kernel"]) == {
+    assert sources.import_closure(["pkg.engine.kernel"]) == {
         "pkg", "pkg.engine.kernel", "pkg.engine", "pkg.engine.helper", "pkg.models",
         "pkg.models.tyre",
         "pkg.numerics", "pkg.numerics.maths", "pkg.numerics.series"}  # fmt: skip
-    assert _sources.modules_matching(r"^exp = ") == ["pkg.numerics.maths"]
+    assert sources.modules_matching(r"^exp = ") == ["pkg.numerics.maths"]
 
 
 def test_a_key_changes_with_an_imported_module_wherever_it_moves_and_not_with_others(package):
     package(FILES)
-    key = _sources.source_key(["pkg.engine.kernel"])
+    key = sources.source_key(["pkg.engine.kernel"])
     package({"report.py": "from .engine import kernel  # edited\n"})  # not imported by the root
-    assert _sources.source_key(["pkg.engine.kernel"]) == key
+    assert sources.source_key(["pkg.engine.kernel"]) == key
     package({"numerics/series.py": "x = 3\n"})  # imported inside a function, two levels down
-    edited = _sources.source_key(["pkg.engine.kernel"])
+    edited = sources.source_key(["pkg.engine.kernel"])
     assert edited != key
     # the tyre's law moved to another folder: still followed, its edit still a new key
     moved = dict(
@@ -66,18 +67,18 @@ def test_a_key_changes_with_an_imported_module_wherever_it_moves_and_not_with_ot
         },
     )
     package(moved)
-    key = _sources.source_key(["pkg.engine.kernel"])
-    assert "pkg.maths_new.maths" in _sources.import_closure(["pkg.engine.kernel"])
+    key = sources.source_key(["pkg.engine.kernel"])
+    assert "pkg.maths_new.maths" in sources.import_closure(["pkg.engine.kernel"])
     package({"maths_new/maths.py": "exp = 2\n"})
-    assert _sources.source_key(["pkg.engine.kernel"]) != key
+    assert sources.source_key(["pkg.engine.kernel"]) != key
 
 
 def test_the_numba_key_covers_every_module_that_compiles_code():
     """Every module with compiled code is a root of the numba cache's key (so a new kernel
     module is keyed without a list to update), and the presentation code is not."""
-    closure = _sources.import_closure(_sources.modules_matching(_numba_cache.COMPILED_CODE))
-    for module, path in _sources.package_modules().items():
+    closure = sources.import_closure(sources.modules_matching(numba_cache.COMPILED_CODE))
+    for module, path in sources.package_modules().items():
         if "@numba.njit" in path.read_text() or "@formula" in path.read_text():
             assert module in closure, module
-    assert "regen_suspension.physics.integrator" in closure
+    assert "regen_suspension.engine.integrator" in closure
     assert "regen_suspension.cli" not in closure

@@ -10,7 +10,7 @@ from click.testing import CliRunner
 pytest.importorskip("ray")
 
 from regen_suspension.cli import main
-from regen_suspension.experiments.sweep import SweepSpec
+from regen_suspension.studies.sweep import SweepSpec
 
 SPEC = """\
 name: tiny_sweep

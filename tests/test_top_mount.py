@@ -9,16 +9,16 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
+from regen_suspension.designs.presets import VEHICLES, vehicle_rsa_v1
+from regen_suspension.engine import layout as L
+from regen_suspension.engine.dynamics import rhs_batch
 from regen_suspension.metrics.energy import energy_metrics_from_sums
 from regen_suspension.metrics.iso2631 import wk_analog
 from regen_suspension.metrics.ride import ride_metrics_from_sums
-from regen_suspension.physics import layout as L
-from regen_suspension.physics.damper import LinearDamper
-from regen_suspension.physics.dynamics import rhs_batch
-from regen_suspension.physics.presets import VEHICLES, vehicle_rsa_v1
-from regen_suspension.physics.quarter_car import QuarterCar, TopMount, car_kernel_parameters
-from regen_suspension.physics.road import IsoRoad
-from regen_suspension.physics.simulator import QuarterCarSimulator
+from regen_suspension.models.damper import LinearDamper
+from regen_suspension.models.quarter_car import QuarterCar, TopMount, car_kernel_parameters
+from regen_suspension.models.road import IsoRoad
+from regen_suspension.simulation.simulator import QuarterCarSimulator
 
 MOUNT = TopMount(stiffness_n_per_m=1.0e6, damping_n_s_per_m=600.0, node_mass_kg=9.0)
 
@@ -161,7 +161,7 @@ def test_stored_energy_counts_the_node_and_the_mount(rng):
     """The kernel's stored energy against kinetic and potential energy built here: body and
     node each with its own mass and speed, the preloaded mount's ½ k e² (its preload's
     -m_n g e cancelling the node's extra height), on a level road inside the stops."""
-    from regen_suspension.physics.dynamics import mechanical_energy
+    from regen_suspension.engine.dynamics import mechanical_energy
 
     preset = vehicle_rsa_v1()
     car = VEHICLES["passenger_v1"]

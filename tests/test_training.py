@@ -16,20 +16,15 @@ from training_helpers import RUN_NAME as NAME
 from training_helpers import TINY_PPO as TINY
 
 import regen_suspension  # noqa: F401  (registers the envs)
-from regen_suspension.agents import training
-from regen_suspension.agents.closed_loop import measurements
-from regen_suspension.agents.policy import (
-    PolicyController,
-    PolicyError,
-    TrainedPolicy,
-    export_policy,
-)
-from regen_suspension.agents.ppo_config import PpoHyperparameters, parse_expression
-from regen_suspension.agents.training import RunPaths, train
 from regen_suspension.cli import main
+from regen_suspension.control.closed_loop import measurements
 from regen_suspension.envs import ENV_ID, ENV_ID_V1
 from regen_suspension.envs.spec import load_env_config
 from regen_suspension.envs.task import QuarterCarTask
+from regen_suspension.rl import training
+from regen_suspension.rl.policy import PolicyController, PolicyError, TrainedPolicy, export_policy
+from regen_suspension.rl.ppo_config import PpoHyperparameters, parse_expression
+from regen_suspension.rl.training import RunPaths, train
 
 #: 2 s episodes, evaluations every 2 rollouts and checkpoints every 4
 ARGS = {"eval_freq": 256, "save_freq": 512, "eval_episodes": 2,
@@ -103,7 +98,7 @@ def test_cli_train_writes_the_zoo_layout_and_its_policy_evaluates(tiny, tmp_path
     policy = export_policy(run, tmp_path / "policy")
     size = sum(p.stat().st_size for p in policy.iterdir())
     assert size < 1_000_000
-    from regen_suspension.experiments.evaluate import EvaluateSpec, evaluate
+    from regen_suspension.studies.evaluate import EvaluateSpec, evaluate
 
     cell = evaluate(EvaluateSpec(controller=f"ppo:{policy}", seeds=(0, 1), duration_s=2.0,
                                  warmup_s=0.5))  # fmt: skip
@@ -161,10 +156,10 @@ def test_a_policy_refuses_another_env_id_or_observation_layout(uninterrupted):
                             {"observation": {"body_velocity_estimate_hz": None}})  # fmt: skip
     with pytest.raises(PolicyError, match="reads the observation"):
         policy.check_env(None, other)
-    from regen_suspension.experiments.evaluate import EvaluateSpec
+    from regen_suspension.studies.evaluate import EvaluateSpec
 
     with pytest.raises(ValueError, match="trained with the RSA 'vehicle_v1'"):
-        from regen_suspension.experiments.evaluate import build_law
+        from regen_suspension.studies.evaluate import build_law
 
         build_law(EvaluateSpec(controller=f"ppo:{uninterrupted}", rsa_preset="vehicle"))
     with pytest.raises(ValueError, match="neither a shipped policy"):
@@ -221,12 +216,12 @@ def test_zoo_expressions_are_read_without_eval():
 
 
 def test_the_shipped_hyperparameters_load_for_both_ids():
-    from regen_suspension.agents.ppo_config import load_hyperparameters
+    from regen_suspension.rl.ppo_config import load_hyperparameters
 
     v1 = load_hyperparameters(ENV_ID_V1)
     assert v1.n_envs * v1.n_steps % v1.batch_size == 0
     load_hyperparameters(ENV_ID)
-    from regen_suspension.config import ConfigFileError
+    from regen_suspension.common.config import ConfigFileError
 
     with pytest.raises(ConfigFileError, match="no entry for env"):
         load_hyperparameters("regen_suspension/mo-QuarterCarRSA-v1")

@@ -17,18 +17,18 @@ from training_helpers import RUN_NAME as NAME
 from training_helpers import TINY_PPO as TINY
 
 import regen_suspension  # noqa: F401  (registers the envs)
-from regen_suspension.agents import training
-from regen_suspension.agents.policy import PolicyController, PolicyError, export_policy
-from regen_suspension.agents.ppo_config import (
+from regen_suspension.cli import main
+from regen_suspension.common.config import ConfigFileError
+from regen_suspension.envs import ENV_ID_V1
+from regen_suspension.rl import training
+from regen_suspension.rl.policy import PolicyController, PolicyError, export_policy
+from regen_suspension.rl.ppo_config import (
     PpoHyperparameters,
     load_hyperparameters,
     parse_expression,
 )
-from regen_suspension.agents.training import CheckpointError, parse_overrides, train
-from regen_suspension.cli import main
-from regen_suspension.config import ConfigFileError
-from regen_suspension.envs import ENV_ID_V1
-from regen_suspension.experiments.evaluate import EvaluateSpec, build_law
+from regen_suspension.rl.training import CheckpointError, parse_overrides, train
+from regen_suspension.studies.evaluate import EvaluateSpec, build_law
 
 #: no normalization, no frame stack
 PLAIN = TINY.replace("normalize: true", "normalize: false").replace("  frame_stack: 2\n", "")

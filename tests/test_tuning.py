@@ -1,4 +1,4 @@
-"""The baseline tuning (experiments/tuning.py): its objective on a small grid, the gains file
+"""The baseline tuning (studies/tuning.py): its objective on a small grid, the gains file
 round trip, and the refusals."""
 
 from __future__ import annotations
@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from regen_suspension.experiments import tuning
+from regen_suspension.studies import tuning
 
 
 def test_the_tuned_point_is_the_least_a_w_with_no_less_harvest(tmp_path, monkeypatch):
@@ -53,7 +53,7 @@ def test_unknown_laws_are_refused(tmp_path):
 
 
 def test_the_search_steps_past_a_grid_edge_to_an_interior_optimum():
-    from regen_suspension.agents.controllers import SkyhookOnOff
+    from regen_suspension.control.controllers import SkyhookOnOff
 
     calls = []
 

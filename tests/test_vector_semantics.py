@@ -11,12 +11,12 @@ from gymnasium.vector import AutoresetMode, SyncVectorEnv
 from gymnasium.wrappers import vector as wrappers
 
 import regen_suspension  # noqa: F401  (registers the environments)
+from regen_suspension.designs import presets
 from regen_suspension.envs import ENV_ID
 from regen_suspension.envs.env import QuarterCarRSAEnv
 from regen_suspension.envs.vector_env import QuarterCarRSAVectorEnv
-from regen_suspension.physics import presets
-from regen_suspension.physics.quarter_car import EndStops, QuarterCar
-from regen_suspension.physics.simulator import FAILURE_STROKE
+from regen_suspension.models.quarter_car import EndStops, QuarterCar
+from regen_suspension.simulation.simulator import FAILURE_STROKE
 
 #: episodes of 100 steps that end at different steps: random classes and speeds, and
 #: termination at end-stop hits; sensor noise checks that each env draws its own, once

@@ -13,14 +13,9 @@ import numba
 import numpy as np
 import pytest
 
-from regen_suspension.experiments import benchmark as B
-from regen_suspension.experiments.warmup import (
-    MESSAGE,
-    compiling,
-    representative_units,
-    warm_up,
-)
-from regen_suspension.physics import precompile
+from regen_suspension.simulation import precompile
+from regen_suspension.studies import benchmark as B
+from regen_suspension.studies.warmup import MESSAGE, compiling, representative_units, warm_up
 
 
 def test_a_compilation_is_announced_with_its_time():
@@ -66,9 +61,9 @@ def test_the_helpers_placeholders_have_the_kernels_argument_types():
 def test_no_helper_starts_where_it_would_not_help(monkeypatch):
     """None where numba's own index holds the driver for this process (after a run), on one
     usable core, or without a cache folder."""
-    from regen_suspension.physics.presets import RSA_PRESETS, VEHICLES
-    from regen_suspension.physics.road import IsoRoad
-    from regen_suspension.physics.simulator import QuarterCarSimulator
+    from regen_suspension.designs.presets import RSA_PRESETS, VEHICLES
+    from regen_suspension.models.road import IsoRoad
+    from regen_suspension.simulation.simulator import QuarterCarSimulator
 
     preset = RSA_PRESETS["vehicle_v1"]()
     sim = QuarterCarSimulator(preset.absorber, vehicle=VEHICLES["passenger_v1"],
@@ -85,7 +80,7 @@ def test_no_helper_starts_where_it_would_not_help(monkeypatch):
 
 
 def test_an_empty_cache_holds_no_driver(tmp_path):
-    code = "from regen_suspension.physics import precompile as p; print(p.kernel_cached())"
+    code = "from regen_suspension.simulation import precompile as p; print(p.kernel_cached())"
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, env=env)  # fmt: skip
@@ -116,7 +111,7 @@ def test_the_helper_ends_when_its_parent_goes():
     helper_code = (
         "import os, time\n"
         "os.environ['REGEN_SUSPENSION_HELPER_PARENT'] = str(os.getppid())\n"
-        "import regen_suspension.physics.precompile as p\n"
+        "import regen_suspension.simulation.precompile as p\n"
         "p.compile_half = lambda half: time.sleep(60)\n"
         "p.helper_job()\n"
     )
@@ -167,7 +162,7 @@ def test_an_interrupted_warm_up_leaves_no_helper_behind(monkeypatch):
 def test_a_running_helper_counts_as_compiling(monkeypatch):
     """While the main process only waits for the helper (its own half cached), the progress
     still says it compiles."""
-    from regen_suspension.experiments import warmup
+    from regen_suspension.studies import warmup
 
     lines = []
     with compiling(lambda text, done: lines.append((text, done)), tick_s=0.01) as record:

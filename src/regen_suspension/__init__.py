@@ -1,19 +1,17 @@
 """regen-suspension: a regenerative shock absorber and quarter-car models for load control.
 
-Physics lives in :mod:`regen_suspension.physics` (numpy only, SI units, float64, batched on
-axis 0). See ``docs/physics.md`` for the derivations.
+The package is arranged by role, each layer importing only those below it
+(``docs/architecture.md``): the models (:mod:`.models`, SI units, float64) and the designs
+(:mod:`.designs`), the compiled engine (:mod:`.engine`) and the simulator on it
+(:mod:`.simulation`), the Gymnasium environments (:mod:`.envs`), the controllers
+(:mod:`.control`), the learning stack (:mod:`.rl`) and the studies (:mod:`.studies`). See
+``docs/physics.md`` for the derivations.
 """
 
-from importlib.metadata import PackageNotFoundError, version
-
-from . import _numba_cache
+from .common import numba_cache as _numba_cache
+from .common.version import __version__
 
 _numba_cache.configure()  # before any kernel is compiled
-
-try:
-    __version__ = version("regen-suspension")
-except PackageNotFoundError:  # running from a source tree that was never installed
-    __version__ = "0.0.0+unknown"
 
 try:  # the Gymnasium environments, when the training extra is installed
     import gymnasium as _gymnasium  # noqa: F401

@@ -17,7 +17,7 @@ def main() -> None:
 
 def _checked_folder(ctx, param, value: Path) -> Path:
     """Fail on an unusable output folder at parse time, before any computing."""
-    from .provenance import OutputLocationError, check_output_folder
+    from .common.provenance import OutputLocationError, check_output_folder
 
     try:
         check_output_folder(value)
@@ -27,7 +27,7 @@ def _checked_folder(ctx, param, value: Path) -> Path:
 
 
 def _checked_file(ctx, param, value: Path | None) -> Path | None:
-    from .provenance import OutputLocationError, check_output_file
+    from .common.provenance import OutputLocationError, check_output_file
 
     if value is not None:
         try:
@@ -57,9 +57,9 @@ def _out_option(default: str, contents: str):
 def paper(out_dir: Path, as_json: bool) -> None:
     """Reproduce Syuhri et al. 2018 (sinusoidal test and amplitude/frequency sweep) in the
     paper's model and the physical model, and compare with the published figures."""
-    from .experiments.paper import reproduce
-    from .experiments.paper_report import json_report, table_markdown, write_outputs
-    from .provenance import dumps
+    from .common.provenance import dumps
+    from .studies.paper import reproduce
+    from .studies.paper_report import json_report, table_markdown, write_outputs
 
     rep = reproduce()
     written = write_outputs(rep, out_dir)
@@ -124,9 +124,9 @@ def simulate(
     road holding and the energy ledger."""
     from pydantic import ValidationError
 
-    from .experiments.simulate import SimulateSpec, defined_metrics, plot_result
-    from .experiments.simulate import simulate as run
-    from .provenance import dumps
+    from .common.provenance import dumps
+    from .studies.simulate import SimulateSpec, defined_metrics, plot_result
+    from .studies.simulate import simulate as run
 
     try:
         spec = SimulateSpec(
@@ -187,8 +187,8 @@ def duty(out_dir: Path, duration_s: float, roads: int, rsa_preset: str, vehicle:
     """The generator speed and torque and the first gear stage's torque of an RSA on ISO
     classes A-E at 20 m/s (short circuit, nominal and 10 x nominal load), every physics step
     sampled."""
-    from .experiments.duty import duty_markdown, run_duty, write_outputs
-    from .physics.presets import RSA_PRESETS, VEHICLES
+    from .designs.presets import RSA_PRESETS, VEHICLES
+    from .studies.duty import duty_markdown, run_duty, write_outputs
 
     for option, name, table in (("--rsa-preset", rsa_preset, RSA_PRESETS),
                                 ("--vehicle", vehicle, VEHICLES)):  # fmt: skip
@@ -250,9 +250,9 @@ def evaluate(controller, params, sensors, untuned, rsa_preset, vehicle, road_cla
     metric's mean with its 95 % confidence interval."""
     from pydantic import ValidationError
 
-    from .experiments.evaluate import HEADLINE, EvaluateSpec
-    from .experiments.evaluate import evaluate as run
-    from .provenance import dumps
+    from .common.provenance import dumps
+    from .studies.evaluate import HEADLINE, EvaluateSpec
+    from .studies.evaluate import evaluate as run
 
     try:
         spec = EvaluateSpec(
@@ -284,8 +284,8 @@ def evaluate(controller, params, sensors, untuned, rsa_preset, vehicle, road_cla
 def tune(out_file: Path, seeds: int) -> None:
     """Tune the baseline laws' gains on tuning roads (class C at 20 m/s, v1 on its corner):
     the least a_w at no less harvest than the comfort-best fixed load (a few minutes)."""
-    from .experiments.tuning import tune as run
-    from .experiments.tuning import write_baselines
+    from .studies.tuning import tune as run
+    from .studies.tuning import write_baselines
 
     result = run(seeds=seeds, progress=lambda label: click.echo(label, err=True))
     write_baselines(result, out_file)
@@ -351,9 +351,9 @@ def train(config_file, env_id, seed, timesteps, run_dir, resume, overrides, eval
     evaluation on held-out roads, checkpoints, and an exact --resume."""
     from pydantic import ValidationError
 
-    from .agents.training import parse_overrides
-    from .agents.training import train as run
-    from .config import ConfigFileError
+    from .common.config import ConfigFileError
+    from .rl.training import parse_overrides
+    from .rl.training import train as run
 
     given = {"env": env_id, "seed": seed, "timesteps": timesteps, "eval_freq": eval_freq,
              "eval_episodes": eval_episodes, "save_freq": save_freq,
@@ -390,8 +390,8 @@ def export(policy: str, onnx_file: Path | None, npz_file: Path | None) -> None:
     """Export a trained policy (a shipped name, a policy folder or a train run) for embedded
     controllers: the raw stacked sensor observation in, the load resistance (ohm) out, the
     normalization and the action and load maps inside."""
-    from .agents.policy import PolicyError, TrainedPolicy
-    from .provenance import OutputLocationError, check_output_file
+    from .common.provenance import OutputLocationError, check_output_file
+    from .rl.policy import PolicyError, TrainedPolicy
 
     if onnx_file is None and npz_file is None:
         raise click.UsageError("give --onnx OUT.onnx and/or --npz OUT.npz")
@@ -400,7 +400,7 @@ def export(policy: str, onnx_file: Path | None, npz_file: Path | None) -> None:
             if path is not None:
                 check_output_file(path)
         loaded = TrainedPolicy(policy)
-        from .agents import export as ex
+        from .rl import export as ex
 
         if onnx_file is not None:
             try:
@@ -442,8 +442,8 @@ def sweep(spec_file: Path, out_dir: Path | None, address: str | None,
     """Train over a grid or an Optuna search of seeds, hyperparameters, reward weights and env
     fields on Ray Tune (the [sweep] extra); tidy tables of the trials and a summary across
     seeds with 95 % intervals."""
-    from .config import ConfigFileError
-    from .experiments.sweep import load_sweep, run_sweep, write_outputs
+    from .common.config import ConfigFileError
+    from .studies.sweep import load_sweep, run_sweep, write_outputs
 
     try:
         spec = load_sweep(spec_file)
@@ -470,7 +470,7 @@ def sweep(spec_file: Path, out_dir: Path | None, address: str | None,
 def ppo_report(folders: tuple[Path, ...]) -> None:
     """Aggregate a benchmark with PPO entries (training seeds, fronts, the best semi-active
     law) into report.md and report.json beside its tables."""
-    from .experiments.ppo_report import write_report
+    from .studies.ppo_report import write_report
 
     for folder in folders:
         if not (folder / "runs.parquet").is_file():
@@ -502,10 +502,10 @@ def benchmark(spec_file: Path, out_dir: Path | None, workers: int | None, no_pro
     run resumes: saved controllers are not run again."""
     from tqdm import tqdm
 
-    from .config import ConfigFileError
-    from .experiments.benchmark import load_spec, run_benchmark, units, units_folder
-    from .experiments.benchmark_report import NO_BEST, write_results
-    from .provenance import OutputLocationError, check_output_folder
+    from .common.config import ConfigFileError
+    from .common.provenance import OutputLocationError, check_output_folder
+    from .studies.benchmark import load_spec, run_benchmark, units, units_folder
+    from .studies.benchmark_report import NO_BEST, write_results
 
     if address is not None and engine != "ray":
         raise click.UsageError("--address needs --engine ray")
@@ -522,7 +522,7 @@ def benchmark(spec_file: Path, out_dir: Path | None, workers: int | None, no_pro
         units_folder(out_dir)
     except (ConfigFileError, OutputLocationError) as error:
         raise click.UsageError(str(error)) from None
-    from .experiments.warmup import compiling, warm_up
+    from .studies.warmup import compiling, warm_up
 
     def status(text: str, done: bool) -> None:  # one line, rewritten until it is done
         click.echo(f"\r{text}", nl=done, err=True)
@@ -549,7 +549,7 @@ def benchmark(spec_file: Path, out_dir: Path | None, workers: int | None, no_pro
                    f"a_w {b['weighted_rms_accel']:.4f}, "
                    f"{b['mean_harvested_power_w']:.2f} W")  # fmt: skip
     if any(e.controller.startswith("ppo:") for e in spec.controllers):
-        from .experiments.ppo_report import write_report
+        from .studies.ppo_report import write_report
 
         write_report(out_dir, spec)
         click.echo(f"PPO report (training seeds, fronts) in {out_dir}/report.md")
@@ -564,7 +564,7 @@ def benchmark(spec_file: Path, out_dir: Path | None, workers: int | None, no_pro
 def sensitivity(out_dir: Path, duration_s: float, roads: int) -> None:
     """How a_w, net harvest, tyre load and the best fixed load of the v1 RSA move with its
     uncertain parameters on classes B-D at 20 m/s; a tornado figure (about a minute)."""
-    from .experiments.sensitivity import run_sensitivity, sensitivity_markdown, write_outputs
+    from .studies.sensitivity import run_sensitivity, sensitivity_markdown, write_outputs
 
     result = run_sensitivity(duration_s=duration_s, seeds=roads,
                              progress=lambda label: click.echo(label, err=True))  # fmt: skip
@@ -577,7 +577,7 @@ def sensitivity(out_dir: Path, duration_s: float, roads: int) -> None:
 def validate(out_dir: Path) -> None:
     """Validate the quarter-car engine against exact results (about 10 s). Exits with status
     1, naming the failing rows, when any row fails its criterion."""
-    from .experiments.validation import (
+    from .studies.validation import (
         run_validation,
         validation_failures,
         validation_markdown,

@@ -2,7 +2,7 @@
 numpy, a dozen small-array calls per step would cost more than the physics of one car.
 
 They read only the arrays of ``QuarterCarSimulator.kernel_view()``, whose columns are laid out
-by :mod:`regen_suspension.physics.layout` (the contract between the simulator and its readers).
+by :mod:`regen_suspension.engine.layout` (the contract between the simulator and its readers).
 """
 
 from __future__ import annotations
@@ -10,9 +10,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from .. import portable_math as pm
-from ..physics._jit import JIT, borrowed
-from ..physics.interval import (
+from ..engine._jit import JIT, borrowed
+from ..engine.interval import (
     C_SPACING,
     CAR_TIME,
     CLOCK,
@@ -26,7 +25,7 @@ from ..physics.interval import (
     Y,
     interval_one_car,
 )
-from ..physics.layout import (
+from ..engine.layout import (
     E_HARVESTED,
     FAILURE_NONE,
     S_AW2,
@@ -40,8 +39,9 @@ from ..physics.layout import (
     ZS,
     ZU,
 )
-from ..physics.packing import view1, view2
-from ..physics.road import road_sample_row
+from ..engine.packing import view1, view2
+from ..models.road import road_sample_row
+from ..numerics import portable_math as pm
 
 # reward-term columns, in the order of spec.REWARD_TERMS
 T_COMFORT, T_ENERGY, T_TRAVEL, T_END_STOP, T_ROAD_HOLDING = range(5)
@@ -184,7 +184,7 @@ def observe_into(
 
 
 # -- the fused step ----------------------------------------------------------------------------
-# Slots of the task's pack (:mod:`regen_suspension.physics.packing`): floats, then ints
+# Slots of the task's pack (:mod:`regen_suspension.engine.packing`): floats, then ints
 TASK_FLOATS = ("prev_action", "applied", "load", "snapshot", "terms", "reward", "hits",
                "preference", "estimate", "weights", "preview", "constants", "report")  # fmt: skip
 TASK_INTS = ("steps", "setup")
@@ -281,7 +281,7 @@ def _after_interval(sim_floats, sim_ints, road, floats, ints, flags, obs):
 @numba.njit(**JIT)
 def step_one_env(sim_floats, sim_ints, road, floats, ints, flags, raw, obs):
     """A single env's whole step in one compiled call, on the simulator's pack
-    (``sim_floats``, ``sim_ints``, ``road``: :mod:`regen_suspension.physics.interval`) and
+    (``sim_floats``, ``sim_ints``, ``road``: :mod:`regen_suspension.engine.interval`) and
     the task's (``floats``, ``ints``, ``flags``): the action mapped, the car's interval,
     :func:`_after_interval`. Returns the car's status code (0: it runs), :data:`BAD_ACTION`
     or ``OFF_ROAD`` (the state untouched). For one car dispatch dominates: this call takes

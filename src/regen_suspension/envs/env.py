@@ -34,11 +34,11 @@ class QuarterCarRSAEnv(gym.Env):
     controllable load resistance (the vehicle-scale design of ``docs/physics.md`` §8). Each
     control step (10 ms; 1 kHz RK4 physics inside) the agent sets the load, trading ride comfort
     (ISO 2631-1 weighted body acceleration) against harvested energy. The physics is the
-    validated batched simulator of :mod:`regen_suspension.physics`; this class orchestrates.
+    validated batched simulator of :mod:`regen_suspension.simulation`; this class orchestrates.
     That is v0's default; v1's is the datasheet RSA (``vehicle_v1``: a 48 V PMSM, sized gears,
     a 48 V converter and battery, §8.2) on the ``passenger_v1`` corner (tyre damping, the
     absorber's masses, its top mount). The spec's ``vehicle`` is a corner's preset name or its
-    parameters (a mapping of :class:`~regen_suspension.physics.quarter_car.QuarterCar`);
+    parameters (a mapping of :class:`~regen_suspension.models.quarter_car.QuarterCar`);
     ``randomize`` draws per episode a payload on the body (``payload_kg: [low, high]``, kg) and
     a factor on the tyre's stiffness (``tire_stiffness_scale``), uniform from the episode
     stream, reported in the reset info (``sprung_mass_kg``, ``tire_stiffness_n_per_m``).
@@ -53,7 +53,7 @@ class QuarterCarRSAEnv(gym.Env):
     for equal steps, a = 0 at ``sqrt(c_min c_max)``; it needs ``c_min > 0``); the load is
     ``R_L = K / c - R_a``, ``K = (1 + μ) (MR r g(x0) k)^2``, with the
     gear train's mesh loss ``μ = 1/η - 1`` (η its efficiency). The map, at any stroke, is
-    :class:`regen_suspension.physics.load_map.LoadMap` (``env.task.load_map``). Out-of-range
+    :class:`regen_suspension.designs.load_map.LoadMap` (``env.task.load_map``). Out-of-range
     actions are clipped and flagged in ``info["action_clipped"]``; NaN or infinite actions are
     errors. An optional rate limit (``action.rate_limit_per_s``) bounds the change per second.
 
@@ -123,7 +123,7 @@ class QuarterCarRSAEnv(gym.Env):
     take the class defaults, v0's), or a :class:`QuarterCarEnvConfig`; ``overrides`` is a
     mapping merged onto it key by key (``{"reward": {"weights": {"energy": 0.05}}}`` changes
     one weight of the id's spec). ``reset(seed=..., options=...)`` options: ``road_class``,
-    ``speed`` (m/s, within the speed envelope of ``physics.limits``), ``road_seed`` (same road
+    ``speed`` (m/s, within the speed envelope of ``models.limits``), ``road_seed`` (same road
     for every controller), ``preference``. The seed splits into independent streams for the
     road, the episode draws and the sensor noise. ``render_mode="rgb_array"`` draws the car on
     the road.

@@ -16,14 +16,14 @@ from typing import Any, Literal
 
 from pydantic import Field, field_validator, model_validator
 
-from ..config import FrozenModel, load_model_file, shipped_folder
-from ..physics import limits
-from ..physics.absorber import RegenerativeAbsorber
-from ..physics.battery import Battery
-from ..physics.presets import RSA_PRESETS, RsaPreset, RsaPresetName, VehicleName
-from ..physics.quarter_car import Installation, QuarterCar
-from ..physics.road import RoadClass
-from ..physics.simulator import SimulationConfig
+from ..common.config import FrozenModel, load_model_file, shipped_folder
+from ..designs.presets import RSA_PRESETS, RsaPreset, RsaPresetName, VehicleName
+from ..models import limits
+from ..models.absorber import RegenerativeAbsorber
+from ..models.battery import Battery
+from ..models.quarter_car import Installation, QuarterCar
+from ..models.road import RoadClass
+from ..simulation.simulator import SimulationConfig
 
 DEFAULT_SPEC = "quarter_car_rsa_v0"
 SPEC_SUFFIXES = (".yaml", ".yml")
@@ -86,7 +86,7 @@ class ActionConfig(FrozenModel):
     of damping, and a = 0 is the geometric mean ``sqrt(c_min c_max)``: the useful band of a
     load controller spans a decade or two, which the linear map crowds near a = -1); then
     ``R_L = K / c - R_a`` with ``K = (1 + μ) (MR r g(x0) k)^2``, μ the gears' mesh loss
-    (``c = 0``: open circuit; :class:`regen_suspension.physics.load_map.LoadMap`)."""
+    (``c = 0``: open circuit; :class:`regen_suspension.designs.load_map.LoadMap`)."""
 
     scale: Literal["linear", "log"] = Field("linear", description="how a maps to the damping")
     min_damping_n_s_per_m: float = Field(0.0, ge=0, description="c at a = -1 (0: open)")
@@ -386,7 +386,7 @@ class QuarterCarEnvConfig(FrozenModel):
     @property
     def corner(self) -> QuarterCar:
         """The vehicle's parameters (the preset's, or as given)."""
-        from ..physics.presets import VEHICLES
+        from ..designs.presets import VEHICLES
 
         return VEHICLES[self.vehicle] if isinstance(self.vehicle, str) else self.vehicle
 

@@ -1,6 +1,6 @@
 """The batched task behind every environment: N quarter cars with RSAs, the action map, the
 observations, the reward terms and the episode bookkeeping. The single environment is a batch
-of one; no physics is written here (it is all in :mod:`regen_suspension.physics`)."""
+of one; no physics is written here (it is all in :mod:`regen_suspension.simulation` and below)."""
 
 from __future__ import annotations
 
@@ -11,16 +11,16 @@ from typing import Any
 
 import numpy as np
 
-from .. import portable_math as pm
+from ..designs.load_map import LoadMap
+from ..engine.layout import FAILURE_NONE, SENSOR_NAMES
+from ..engine.packing import IncompatibleStateError, Pack
 from ..metrics.energy import energy_metrics_from_sums
 from ..metrics.ride import ride_metrics_from_sums
-from ..physics.layout import FAILURE_NONE, SENSOR_NAMES
-from ..physics.limits import check_speed
-from ..physics.load_map import LoadMap
-from ..physics.packing import IncompatibleStateError, Pack
-from ..physics.quarter_car import QuarterCar
-from ..physics.road import IsoRoad
-from ..physics.simulator import QuarterCarSimulator, RunSums
+from ..models.limits import check_speed
+from ..models.quarter_car import QuarterCar
+from ..models.road import IsoRoad
+from ..numerics import portable_math as pm
+from ..simulation.simulator import QuarterCarSimulator, RunSums
 from ._kernels import (
     BAD_ACTION,
     F_CLIPPED,
@@ -159,7 +159,7 @@ class QuarterCarTask:
                            self._flags, self._raw, self._obs)  # fmt: skip
 
     def __getstate__(self) -> dict:
-        state = self.__dict__.copy()  # the views travel in the packs (physics.packing.Pack)
+        state = self.__dict__.copy()  # the views travel in the packs (engine.packing.Pack)
         for attribute in (*_PACKED_ATTRIBUTES, "_terminated", "_truncated", "_clipped",
                           "_view", "_sim_args", "_step_args"):  # fmt: skip
             state.pop(attribute, None)
@@ -176,7 +176,7 @@ class QuarterCarTask:
 
     def _setup_estimator(self, cutoff_hz: float | None) -> None:
         """The body-velocity estimate channel: the leaky integrator ``v' = a - ω_c v`` of the
-        sensor laws (:class:`~regen_suspension.agents.controllers.BodyVelocityEstimator`),
+        sensor laws (:class:`~regen_suspension.control.controllers.BodyVelocityEstimator`),
         updated exactly for the accelerometer's sample held over each interval, starting from
         rest at every reset. It integrates the accelerometer before the observation noise."""
         self._use_estimate = cutoff_hz is not None
@@ -195,7 +195,7 @@ class QuarterCarTask:
     def _setup_action_map(self, preset) -> None:
         """The action's damping range, and the constants of the compiled map: the physics'
         load map (:class:`LoadMap`) at the static stroke, ``R_L = K / c - R_a``."""
-        #: the damping each load sets at the wheel, at any stroke (physics.load_map)
+        #: the damping each load sets at the wheel, at any stroke (designs.load_map)
         self.load_map = LoadMap.of(preset)
         self._gain = float(self.load_map.gain_n_s_ohm_per_m())
         self._r_a = self.load_map.armature_resistance_ohm

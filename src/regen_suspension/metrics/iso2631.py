@@ -25,7 +25,7 @@ import numba
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .. import portable_math as pm
+from ..numerics import portable_math as pm
 
 WK_CORNERS = {
     "f1": 0.4, "q1": 1 / math.sqrt(2), "f2": 100.0, "q2": 1 / math.sqrt(2),

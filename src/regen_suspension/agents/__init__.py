@@ -1,1 +1,0 @@
-"""Controllers and the learning stack: the only subpackage that imports torch and SB3."""

@@ -1,0 +1,1 @@
+"""Load controllers and the closed loop (numpy and numba only: no torch)."""

@@ -1,0 +1,2 @@
+"""The design catalogue: the paper's prototype, the vehicle RSAs, the vehicles and their corners,
+gear sizing and load maps."""

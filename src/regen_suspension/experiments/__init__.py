@@ -1,1 +1,0 @@
-"""Studies built on the physics: rollouts, benchmark grids, reports and plots."""
