@@ -16,6 +16,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from ..common.columns import COLUMNS
 from ..metrics.iso2631 import WK_PAIRS
 from ..models.absorber import N_RSA_PARAMETERS
 from ..models.quarter_car import N_VEHICLE
@@ -26,7 +27,12 @@ from .layout import N_AUX_ALL, N_STATE, N_STATS
 #: L1 cache)
 STRIDE = 32
 N_STAGES = 4  # RK4
-N_TEMPORARIES = 21  # dynamics.T_*
+#: rows of the right-hand side's temporaries in a chunk's work array (from :data:`R_TMP`;
+#: :mod:`.dynamics` writes them): the stroke, the status code, the port's outputs in
+#: :func:`.dynamics.port`'s order (the mesh's last), the stroke rate and its smoothed sign
+(T_X, T_STATUS, T_INERTANCE, T_FORCE, T_DAMPER, T_ELECTRICAL, T_COPPER, T_THRESHOLD,
+ T_FRICTION, T_CURRENT, T_FORCING, T_DECAY, T_ROTOR, T_DAMPING, T_D_INERTANCE, T_D_FORCE,
+ T_TT_ACCEL, T_TT_REST, T_PER_TORQUE, T_XD, T_SMOOTH, N_TEMPORARIES, *_) = COLUMNS  # fmt: skip
 
 R_Y = 0  # the state (N_STATE rows, layout ZS..)
 R_YST = R_Y + N_STATE  # the stage's state (the right-hand side reads its mechanical rows)
@@ -72,9 +78,8 @@ N_ROWS = R_TMP + N_TEMPORARIES
 # sub-steps (_substep_cars): still taking them, sub-steps left, this one the last, it is
 # redone finer, the first, a next one starts (its stage 0 due), the code at its start, the
 # state stayed finite
-I_RUN, I_FAST, I_CODE, I_FINE, I_BRANCHES, I_CODE_START, I_DONE = range(7)
-I_ACTIVE, I_LEFT, I_LAST, I_REDO, I_FIRST_SUB, I_NEXT, I_CODE_SUB, I_FINITE = range(7, 15)
-N_IROWS = 15
+(I_RUN, I_FAST, I_CODE, I_FINE, I_BRANCHES, I_CODE_START, I_DONE, I_ACTIVE, I_LEFT, I_LAST,
+ I_REDO, I_FIRST_SUB, I_NEXT, I_CODE_SUB, I_FINITE, N_IROWS, *_) = COLUMNS  # fmt: skip
 
 
 @numba.njit(inline="always", cache=True, error_model="numpy")
@@ -90,13 +95,17 @@ def int_rows(iw):
     return np.lib.stride_tricks.as_strided(iw, shape=(N_IROWS, STRIDE), strides=(8 * STRIDE, 8))
 
 
-@numba.njit(inline="always", cache=True, error_model="numpy")
-def parameter_tuple(ap):
-    """The absorber's kernel parameters as a tuple: values, not memory the passes write, so
-    that the compiler hoists them and their branches out of the passes."""
-    return (ap[0], ap[1], ap[2], ap[3], ap[4], ap[5], ap[6], ap[7], ap[8], ap[9], ap[10],
-            ap[11], ap[12], ap[13], ap[14], ap[15], ap[16], ap[17], ap[18], ap[19], ap[20],
-            ap[21], ap[22], ap[23], ap[24], ap[25], ap[26], ap[27], ap[28])  # fmt: skip
+def _tuple_of(n: int):
+    """A compiled function (inlined) that returns ``ap[0], ..., ap[n - 1]`` as a tuple,
+    written out element by element: numba's ``to_fixed_tuple`` builds it in a loop, and the
+    passes then reload the values instead of hoisting them (one car ran 2x slower)."""
+    namespace: dict = {}
+    loads = ", ".join(f"ap[{k}]" for k in range(n))
+    exec(f"def parameter_tuple(ap):\n    return ({loads},)\n", namespace)
+    return numba.njit(inline="always", error_model="numpy")(namespace["parameter_tuple"])
 
 
-assert N_RSA_PARAMETERS == 29  # parameter_tuple's length
+#: The absorber's kernel parameters as a tuple (of :data:`N_RSA_PARAMETERS`, its count):
+#: values, not memory the passes write, so that the compiler hoists them and their branches
+#: out of the passes.
+parameter_tuple = _tuple_of(N_RSA_PARAMETERS)

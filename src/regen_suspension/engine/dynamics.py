@@ -12,6 +12,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from ..common.columns import COLUMNS
 from ..models.absorber import (
     A_CHARGE,
     A_FOLD,
@@ -68,7 +69,6 @@ from ..models.quarter_car import (
 )
 from .chunk import (
     N_ROWS,
-    N_TEMPORARIES,
     R_AUXD,
     R_CMD,
     R_DY,
@@ -77,6 +77,27 @@ from .chunk import (
     R_VEH,
     R_YST,
     STRIDE,
+    T_COPPER,
+    T_CURRENT,
+    T_D_FORCE,
+    T_D_INERTANCE,
+    T_DAMPER,
+    T_DAMPING,
+    T_DECAY,
+    T_ELECTRICAL,
+    T_FORCE,
+    T_FORCING,
+    T_FRICTION,
+    T_INERTANCE,
+    T_PER_TORQUE,
+    T_ROTOR,
+    T_SMOOTH,
+    T_STATUS,
+    T_THRESHOLD,
+    T_TT_ACCEL,
+    T_TT_REST,
+    T_X,
+    T_XD,
     parameter_tuple,
     rows,
 )
@@ -116,6 +137,14 @@ from .layout import (
 )
 
 _JIT = {"cache": True, "error_model": "numpy"}
+#: the columns of :func:`port_batch`'s rows, :func:`port`'s terms in its order: inertance (kg),
+#: force (N), damper loss, electrical power, copper, threshold and friction losses (W),
+#: current (A), its forcing (A/s) and decay (1/s), rotor speed (rad/s), the largest
+#: incremental damping (N s/m), then the mesh friction's terms (N_MESH of them)
+(P_INERTANCE, P_FORCE, P_DAMPER, P_ELECTRICAL, P_COPPER, P_THRESHOLD, P_FRICTION, P_CURRENT,
+ P_FORCING, P_DECAY, P_ROTOR, P_DAMPING, P_MESH, *_) = COLUMNS  # fmt: skip
+N_MESH = 5  # absorber.transmitted_mesh_terms' terms
+N_PORT = P_MESH + N_MESH
 
 
 @numba.njit(inline="always", **_JIT)
@@ -151,15 +180,15 @@ def reverses_with_kink(kind):
 
 @numba.njit(**_JIT)
 def port_batch(kind, ap, command, x, xd, current):
-    """:func:`port` over arrays, compiled as in the kernel: (N, 17) rows in its order, the
-    mesh terms last. For checking the compiled path against the numpy models."""
-    out = np.empty((x.shape[0], 17))
+    """:func:`port` over arrays, compiled as in the kernel: (N, N_PORT) rows, columns
+    ``P_*``. For checking the compiled path against the numpy models."""
+    out = np.empty((x.shape[0], N_PORT))
     for n in range(x.shape[0]):
         smooth = smoothed_sign(xd[n], ap[A_VS]) if kind == RSA_KIND else 0.0
         (t0, t1, t2, t3, t4, t5, t6, t7, t8, t9, t10, t11,
          mesh) = port(kind, ap, command[n], x[n], xd[n], current[n], smooth)  # fmt: skip
         row = (t0, t1, t2, t3, t4, t5, t6, t7, t8, t9, t10, t11, *mesh)
-        for j in range(17):
+        for j in range(N_PORT):
             out[n, j] = row[j]
     return out
 
@@ -192,14 +221,6 @@ def _generalized(mounted, m_s, m_u, g, f_spring, f_stop, f_tyre, f_mount, f_whee
     if mounted:
         return f_mount + f_wheel, q_u
     return -m_s * g + f_spring + f_wheel + f_stop, q_u
-
-
-#: rows of the right-hand side's temporaries in a chunk's work array (from ``chunk.R_TMP``):
-#: the stroke, the status code, the port's outputs in :func:`port`'s order (the mesh's last),
-#: the stroke rate and its smoothed sign
-(T_X, T_STATUS, T_INERTANCE, T_FORCE, T_DAMPER, T_ELECTRICAL, T_COPPER, T_THRESHOLD,
- T_FRICTION, T_CURRENT, T_FORCING, T_DECAY, T_ROTOR, T_DAMPING, T_D_INERTANCE, T_D_FORCE,
- T_TT_ACCEL, T_TT_REST, T_PER_TORQUE, T_XD, T_SMOOTH) = range(N_TEMPORARIES)  # fmt: skip
 
 
 @numba.njit(**_JIT)

@@ -109,10 +109,11 @@ from .chunk import (
     R_YSTART,
     R_YSUB,
     STRIDE,
+    T_STATUS,
     int_rows,
     rows,
 )
-from .dynamics import T_STATUS, mechanical_energy, reverses_with_kink, rhs_slots
+from .dynamics import mechanical_energy, reverses_with_kink, rhs_slots
 from .layout import (
     B_CURTAILED,
     B_SOC,
@@ -157,6 +158,35 @@ from .layout import (
     ZN,
     ZS,
     ZU,
+)
+from .packing import view1, view2, view3
+from .state import (
+    AP,
+    BATTERY,
+    BATTERY_PARAMS,
+    C_SPACING,
+    C_STEP,
+    C_WK_D,
+    CAR_TIME,
+    CLOCK,
+    DISTANCE0,
+    IWORK,
+    N_KIND,
+    RK_A,
+    RK_B,
+    RK_C,
+    SENSORS,
+    SETUP,
+    SPEED,
+    STATS,
+    STATUS,
+    VEH,
+    WK_B,
+    WK_BLOCKS,
+    WK_C,
+    WK_STATE,
+    WORK,
+    Y,
 )
 
 #: The explicit Runge-Kutta method, its stage k depending on stage k-1 only (so the tableau
@@ -701,12 +731,27 @@ def _physics_step(w, iw, count, first, step, h, veh, kind, ap, road, spacing, di
     return n_fine
 
 
-def _advance_chunks(chunks, y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a,
-                    rk_b, rk_c, wk_blocks, wk_b, wk_c, wk_d, wk_state, stats, battery,
-                    battery_params, status, sensors, work, iwork, command, n_sub, trace,
-                    record):  # fmt: skip
+@numba.njit(inline="always", **_JIT)
+def _unpacked(f, ints):
+    """The kernel's arrays and constants, views of a simulator's pack (float buffer ``f``, int
+    buffer ``ints``; :data:`.state.SIMULATOR`), in the order the driver's halves take them."""
+    clock, setup = view1(f, ints, CLOCK), view1(ints, ints, SETUP)
+    return (view2(f, ints, Y), view2(f, ints, VEH), setup[N_KIND], view1(f, ints, AP),
+            clock[C_SPACING], view1(f, ints, DISTANCE0), view1(f, ints, SPEED),
+            view1(f, ints, CAR_TIME), clock[C_STEP], view1(f, ints, RK_A), view1(f, ints, RK_B),
+            view1(f, ints, RK_C), view3(f, ints, WK_BLOCKS), view1(f, ints, WK_B),
+            view1(f, ints, WK_C), clock[C_WK_D], view2(f, ints, WK_STATE),
+            view2(f, ints, STATS), view2(f, ints, BATTERY), view1(f, ints, BATTERY_PARAMS),
+            view1(ints, ints, STATUS), view2(f, ints, SENSORS), view3(f, ints, WORK),
+            view3(ints, ints, IWORK))  # fmt: skip
+
+
+def _advance_chunks(chunks, f, ints, road, command, n_sub, trace, record):
     """Advance the running cars of the chunks ``first``, ``first + stride``, ... (``chunks``:
-    first, stride) by ``n_sub`` physics steps; returns their worst status code. A chunk's
+    first, stride) of a simulator's pack (float buffer ``f``, int buffer ``ints``:
+    :data:`.state.SIMULATOR`; ``road`` its road array) by ``n_sub`` physics steps holding
+    ``command``, recording every physics sample into ``trace`` if ``record``; returns their
+    worst status code. A chunk's
     quantities are rows over its cars (:mod:`.chunk`), and each stage is evaluated pass by
     pass over all its cars (those that take sub-steps or failed too: what they compute there
     is discarded), so that the processor overlaps their arithmetic and vectorizes it; the cars
@@ -717,16 +762,13 @@ def _advance_chunks(chunks, y, veh, kind, ap, road, spacing, distance0, speed, t
     ``work`` and ``iwork`` (:func:`work_arrays`) are the chunks' work arrays, allocated once
     per batch: allocating them per call cost page faults and, for one car, a tenth of the
     call."""
-    # the caller holds the arguments' memory for the call: their aliases need no reference
-    # counts (_jit.borrowed); not the trace's, which a compiled caller may pass as a temporary
-    y, veh, ap, road = borrowed(y), borrowed(veh), borrowed(ap), borrowed(road)
-    distance0, speed, t0 = borrowed(distance0), borrowed(speed), borrowed(t0)
-    rk_a, rk_b, rk_c = borrowed(rk_a), borrowed(rk_b), borrowed(rk_c)
-    wk_blocks, wk_b, wk_c = borrowed(wk_blocks), borrowed(wk_b), borrowed(wk_c)
-    wk_state, stats, battery = borrowed(wk_state), borrowed(stats), borrowed(battery)
-    battery_params, status = borrowed(battery_params), borrowed(status)
-    sensors, work, iwork = borrowed(sensors), borrowed(work), borrowed(iwork)
-    command = borrowed(command)
+    # the caller holds the arguments' memory for the call: their aliases (and the views of
+    # the pack) need no reference counts (_jit.borrowed); not the trace's, which a compiled
+    # caller may pass as a temporary
+    f, ints, road, command = borrowed(f), borrowed(ints), borrowed(road), borrowed(command)
+    (y, veh, kind, ap, spacing, distance0, speed, t0, h, rk_a, rk_b, rk_c, wk_blocks, wk_b,
+     wk_c, wk_d, wk_state, stats, battery, battery_params, status, sensors, work,
+     iwork) = _unpacked(f, ints)  # fmt: skip
     n_cars = y.shape[0]
     width = 1 if _ONE_CAR else chunk_width(n_cars)
     n_chunks = (n_cars + width - 1) // width
@@ -955,9 +997,7 @@ def _substep_slots(w, iw, lo, hi, first, step, h, veh, kind, ap, road, spacing, 
                                       zd_road, h - w[R_ELAPSED, c], w[R_RATE, c])  # fmt: skip
 
 
-def _precompile(chunks, y, veh, kind, ap, road, spacing, distance0, speed, t0, h, rk_a, rk_b,
-                rk_c, wk_blocks, wk_b, wk_c, wk_d, wk_state, stats, battery, battery_params,
-                status, sensors, work, iwork, command, n_sub, trace, record):  # fmt: skip
+def _precompile(chunks, f, ints, road, command, n_sub, trace, record):
     """With :func:`_advance_chunks`' arguments, compile one of the two halves it calls (the
     constant ``_PART``: 0 :func:`_physics_step`, 1 :func:`_substep_cars`) for the argument
     types it calls them with, and run nothing (``n_sub`` is never negative). The halves do
@@ -965,6 +1005,8 @@ def _precompile(chunks, y, veh, kind, ap, road, spacing, distance0, speed, t0, h
     (:mod:`.precompile`), and the driver, compiled after them, finds both done."""
     if n_sub >= 0:
         return 0
+    (_, veh, kind, ap, spacing, distance0, speed, t0, h, rk_a, rk_b, rk_c, wk_blocks, wk_b,
+     wk_c, wk_d, _, _, _, _, status, _, work, iwork) = _unpacked(f, ints)  # fmt: skip
     w, iw = rows(work[0]), int_rows(iwork[0])
     first, count = chunks
     inductive, kinked = _absorber_flags(kind, ap)

@@ -8,23 +8,25 @@ simulator itself lays out: the per-car state, running statistics, sensors and tr
 
 from __future__ import annotations
 
+from ..common.columns import COLUMNS
+
 # -- per-car state: positions and velocities (m, m/s), armature current (A), energies (J) ------
-ZS, ZU, VS, VU, CURRENT = 0, 1, 2, 3, 4
-(E_ROAD, E_TYRE, E_STOP, E_DAMPER, E_HARVESTED, E_COPPER, E_THRESHOLD, E_FRICTION, E_CONVERTER,
- E_BRAKE, E_MOUNT) = range(5, 16)  # fmt: skip
-E_ROAD_ABS = 16  # ∫ |road power| dt: the energy throughput that scales the ledger error
-ZN, VN = 17, 18  # the top mount's node (m, m/s); without a mount never advanced (and unread)
-N_STATE = 19
+# then E_ROAD_ABS: ∫ |road power| dt, the energy throughput that scales the ledger error; ZN,
+# VN: the top mount's node (m, m/s), without a mount never advanced (and unread)
+(ZS, ZU, VS, VU, CURRENT, E_ROAD, E_TYRE, E_STOP, E_DAMPER, E_HARVESTED, E_COPPER, E_THRESHOLD,
+ E_FRICTION, E_CONVERTER, E_BRAKE, E_MOUNT, E_ROAD_ABS, ZN, VN, N_STATE, *_) = COLUMNS  # fmt: skip
 ENERGY_NAMES = (
     "road_input", "tire_damping", "end_stop_damping", "damper", "harvested", "copper",
     "threshold", "friction", "converter", "brake", "mount",
 )  # fmt: skip
+assert len(ENERGY_NAMES) == E_MOUNT + 1 - E_ROAD  # one name per energy, E_ROAD .. E_MOUNT
 
 # -- per-sample auxiliary outputs of the right-hand side ----------------------------------------
-X_AS, X_AU, X_S, X_SD, X_FT, X_PHARV, X_STROKE, X_CURRENT, X_ROTOR = range(9)
-N_AUX = 9  # the sensor channels; the kernel's own step-size inputs follow
-X_INERTANCE, X_DAMPING, X_DECAY = 9, 10, 11  # b at the wheel (kg), port damping at the wheel
-N_AUX_ALL = 12  # (N s/m), the armature current's decay rate λ (1/s)
+# the sensor channels, then the kernel's own step-size inputs: b at the wheel (kg), the port's
+# damping at the wheel (N s/m), the armature current's decay rate λ (1/s)
+(X_AS, X_AU, X_S, X_SD, X_FT, X_PHARV, X_STROKE, X_CURRENT, X_ROTOR, X_INERTANCE, X_DAMPING,
+ X_DECAY, N_AUX_ALL, *_) = COLUMNS  # fmt: skip
+N_AUX = X_INERTANCE  # the sensor channels
 #: channels of ``QuarterCarSimulator.sensors``: the auxiliary outputs at the end of the last
 #: control interval, then the road elevation under the tyre
 SENSOR_NAMES = (
@@ -32,11 +34,12 @@ SENSOR_NAMES = (
     "tire_force_n", "harvested_power_w", "stroke_m", "current_a", "rotor_speed_rad_s", "road_m",
 )  # fmt: skip
 N_SENSOR = N_AUX + 1
+assert len(SENSOR_NAMES) == N_SENSOR
 
 # -- per-car running statistics (rectangle rule over the physics samples) ----------------------
 (S_TIME, S_AW2, S_AW4, S_AWMAX, S_AS2, S_S2, S_SMAX, S_DF2, S_LIFTOFF, S_BUMP_HITS,
- S_REBOUND_HITS, S_IN_BUMP, S_IN_REBOUND, S_SOLID_MAX, S_FINE_STEPS) = range(15)  # fmt: skip
-N_STATS = 15
+ S_REBOUND_HITS, S_IN_BUMP, S_IN_REBOUND, S_SOLID_MAX, S_FINE_STEPS,
+ N_STATS, *_) = COLUMNS  # fmt: skip
 
 # -- recorded trace channels ---------------------------------------------------------------------
 TRACE_NAMES = (
@@ -46,7 +49,7 @@ TRACE_NAMES = (
 N_TRACE = len(TRACE_NAMES)
 
 # -- per-car battery state: state of charge, energy stored (J), energy curtailed (J) -------------
-B_SOC, B_STORED, B_CURTAILED = range(3)
+B_SOC, B_STORED, B_CURTAILED, N_BATTERY, *_ = COLUMNS
 
 # -- per-car status codes (``QuarterCarSimulator.status``): a failed car is frozen ---------------
 FAILURE_NONE, FAILURE_STROKE, FAILURE_NONFINITE = 0, 1, 2

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -24,6 +25,50 @@ _ALIGN = 8  # each array starts a multiple of 8 elements (64 bytes) from its buf
 class IncompatibleStateError(ValueError):
     """A pickled simulator or task from code before its state was packed (or another
     layout): this code cannot restore it."""
+
+
+class Slot(NamedTuple):
+    """One array of a pack: its name, its dtype (float64 or int64), the attribute of the
+    pack's owner that is its view (None: only compiled code reads it), and what it holds."""
+
+    name: str
+    dtype: type
+    attribute: str | None
+    meaning: str
+
+
+class PackLayout:
+    """A pack's declaration: its slots, the one list that orders the buffers, numbers the
+    slots for compiled readers (:meth:`slot`), builds the pack (:meth:`pack`) and names the
+    owner's attributes that are its views (:attr:`attributes`). The floats take the first
+    slot numbers, in the declared order, then the ints."""
+
+    def __init__(self, slots: Sequence[Slot]) -> None:
+        for s in slots:
+            if s.dtype not in (np.float64, np.int64):
+                raise ValueError(f"slot {s.name}: dtype {s.dtype} (float64 or int64)")
+        self.slots = tuple(s for s in slots if s.dtype is np.float64) + tuple(
+            s for s in slots if s.dtype is np.int64
+        )
+        self.names = tuple(s.name for s in self.slots)
+        if len(set(self.names)) != len(self.names):
+            raise ValueError(f"pack layout: repeated names in {self.names}")
+        #: the owner's attributes that are views of the pack: attribute -> slot name
+        self.attributes = {s.attribute: s.name for s in self.slots if s.attribute}
+
+    def slot(self, name: str) -> int:
+        """The slot number of ``name`` (a compile-time constant of the readers)."""
+        return self.names.index(name)
+
+    def pack(self, arrays: dict[str, np.ndarray]) -> Pack:
+        """A pack of ``arrays``, one per slot, by name."""
+        missing = [n for n in self.names if n not in arrays]
+        unknown = [n for n in arrays if n not in self.names]
+        if missing or unknown:
+            raise ValueError(f"pack: missing arrays {missing}, unknown arrays {unknown}")
+        floats = [(s.name, arrays[s.name]) for s in self.slots if s.dtype is np.float64]
+        ints = [(s.name, arrays[s.name]) for s in self.slots if s.dtype is np.int64]
+        return Pack(floats, ints)
 
 
 class Pack:

@@ -10,21 +10,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from ..engine._jit import JIT, borrowed
-from ..engine.interval import (
-    C_SPACING,
-    CAR_TIME,
-    CLOCK,
-    DISTANCE0,
-    OFF_ROAD,
-    SENSORS,
-    SPEED,
-    STATIC_LOAD,
-    STATS,
-    STATUS,
-    Y,
-    interval_one_car,
-)
+from ..common.columns import COLUMNS
+from ..engine import JIT, OFF_ROAD, PackLayout, Slot, borrowed, interval_one_car, view1, view2
 from ..engine.layout import (
     E_HARVESTED,
     FAILURE_NONE,
@@ -39,13 +26,23 @@ from ..engine.layout import (
     ZS,
     ZU,
 )
-from ..engine.packing import view1, view2
+from ..engine.state import (
+    C_SPACING,
+    CAR_TIME,
+    CLOCK,
+    DISTANCE0,
+    SENSORS,
+    SPEED,
+    STATIC_LOAD,
+    STATS,
+    STATUS,
+    Y,
+)
 from ..models.road import road_sample_row
 from ..numerics import portable_math as pm
 
 # reward-term columns, in the order of spec.REWARD_TERMS
-T_COMFORT, T_ENERGY, T_TRAVEL, T_END_STOP, T_ROAD_HOLDING = range(5)
-N_TERMS = 5
+T_COMFORT, T_ENERGY, T_TRAVEL, T_END_STOP, T_ROAD_HOLDING, N_TERMS, *_ = COLUMNS
 _AS, _AU, _S = (SENSOR_NAMES.index(n) for n in ("body_accel_m_s2", "wheel_accel_m_s2",
                                                 "deflection_m"))  # fmt: skip
 _ROTOR, _CURRENT, _ROAD = (SENSOR_NAMES.index(n) for n in ("rotor_speed_rad_s", "current_a",
@@ -184,25 +181,48 @@ def observe_into(
 
 
 # -- the fused step ----------------------------------------------------------------------------
-# Slots of the task's pack (:mod:`regen_suspension.engine.packing`): floats, then ints
-TASK_FLOATS = ("prev_action", "applied", "load", "snapshot", "terms", "reward", "hits",
-               "preference", "estimate", "weights", "preview", "constants", "report")  # fmt: skip
-TASK_INTS = ("steps", "setup")
-(P_PREV, P_APPLIED, P_LOAD, P_SNAPSHOT, P_TERMS, P_REWARD, P_HITS, P_PREFERENCE, P_ESTIMATE,
- P_WEIGHTS, P_PREVIEW, P_CONSTANTS, P_REPORT, P_STEPS, P_SETUP) = range(15)  # fmt: skip
+F, I = np.float64, np.int64  # noqa: E741 (the int dtype)
+#: the task's pack, declared once (:class:`regen_suspension.engine.PackLayout`): each array,
+#: the task's attribute that is its view, what it holds
+TASK = PackLayout([
+    Slot("prev_action", F, "prev_action", "(envs,) the actions applied at the last step"),
+    Slot("applied", F, "_applied", "(envs,) the actions applied at this step (rate-limited)"),
+    Slot("load", F, "_load", "(envs,) the loads the actions map to (ohm)"),
+    Slot("snapshot", F, "_snapshot", "(envs, 5) the running sums at the last step: ∫a_w², "
+         "harvested, ∫s², hits, ∫ΔF²"),
+    Slot("terms", F, "_terms", "(envs, N_TERMS) the reward terms of the step (T_*)"),
+    Slot("reward", F, "_reward", "(envs,) the step's rewards"),
+    Slot("hits", F, "_hits", "(envs,) end-stop hits in the step"),
+    Slot("preference", F, "preference", "(envs,) the energy preference (mo- envs)"),
+    Slot("estimate", F, "velocity_estimate_m_s", "(envs,) the body-velocity estimate (m/s)"),
+    Slot("weights", F, None, "(N_TERMS,) the reward's weights"),
+    Slot("preview", F, None, "the preview distances (m)"),
+    Slot("constants", F, None, "(N_CONSTANTS,) the step's constants (K_*)"),
+    Slot("report", F, "_report", "(N_REPORT,) the first env's step (REPORT_*)"),
+    Slot("steps", I, "steps", "(envs,) steps taken in the episode"),
+    Slot("setup", I, None, "(N_SETUP,) the integer set-up (K_*)"),
+])  # fmt: skip
+P_PREV, P_APPLIED, P_LOAD = TASK.slot("prev_action"), TASK.slot("applied"), TASK.slot("load")
+P_SNAPSHOT, P_TERMS, P_REWARD = TASK.slot("snapshot"), TASK.slot("terms"), TASK.slot("reward")
+P_HITS, P_PREFERENCE = TASK.slot("hits"), TASK.slot("preference")
+P_ESTIMATE, P_WEIGHTS, P_PREVIEW = TASK.slot("estimate"), TASK.slot("weights"), TASK.slot("preview")
+P_CONSTANTS, P_REPORT = TASK.slot("constants"), TASK.slot("report")
+P_STEPS, P_SETUP = TASK.slot("steps"), TASK.slot("setup")
 #: the first env's step as one row (a single env reads it in one call): the reward, its terms
 #: (in T_* order), the load (ohm), the episode time (s), terminated, truncated, clipped (0/1)
-REPORT_REWARD, REPORT_TERMS, REPORT_LOAD, REPORT_TIME, REPORT_FLAGS = 0, 1, 6, 7, 8
-N_REPORT = 11
+REPORT_REWARD = 0
+REPORT_TERMS = REPORT_REWARD + 1
+REPORT_LOAD = REPORT_TERMS + N_TERMS
+REPORT_TIME = REPORT_LOAD + 1
+REPORT_FLAGS = REPORT_TIME + 1
+N_REPORT = REPORT_FLAGS + 3
 # the constants: the action map's, the control interval (s), the travel scale (m), the
 # body-velocity estimate's decay and gain (s) per interval
 (K_MAX_CHANGE, K_DAMPING_LO, K_DAMPING_HI, K_GAIN, K_R_A, K_DT, K_TRAVEL_SCALE,
- K_ESTIMATE_DECAY, K_ESTIMATE_GAIN) = range(9)  # fmt: skip
-N_CONSTANTS = 9
+ K_ESTIMATE_DECAY, K_ESTIMATE_GAIN, N_CONSTANTS, *_) = COLUMNS  # fmt: skip
 # the integer setup: switches (0/1) and the episode's steps
 (K_LOG_SCALE, K_USE_PREFERENCE, K_FULL_STATE, K_USE_ESTIMATE, K_EPISODE_STEPS,
- K_END_STOP_ENDS) = range(6)  # fmt: skip
-N_SETUP = 6
+ K_END_STOP_ENDS, N_SETUP, *_) = COLUMNS  # fmt: skip
 # rows of the flags (uint8, viewed as bool by the task)
 F_TERMINATED, F_TRUNCATED, F_CLIPPED = range(3)
 #: the fused step's code for a non-finite action (nothing changed but the action map's

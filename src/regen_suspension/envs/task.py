@@ -12,8 +12,8 @@ from typing import Any
 import numpy as np
 
 from ..designs.load_map import LoadMap
+from ..engine import IncompatibleStateError
 from ..engine.layout import FAILURE_NONE, SENSOR_NAMES
-from ..engine.packing import IncompatibleStateError, Pack
 from ..metrics.energy import energy_metrics_from_sums
 from ..metrics.ride import ride_metrics_from_sums
 from ..models.limits import check_speed
@@ -50,8 +50,7 @@ from ._kernels import (
     REPORT_REWARD,
     REPORT_TERMS,
     REPORT_TIME,
-    TASK_FLOATS,
-    TASK_INTS,
+    TASK,
     after_interval,
     apply_actions,
     map_actions,
@@ -65,14 +64,6 @@ _BODY_ACCEL = SENSOR_NAMES.index("body_accel_m_s2")
 
 
 #: the task's attributes that are views of its pack, and their names there
-_PACKED_ATTRIBUTES = {
-    "prev_action": "prev_action", "preference": "preference", "steps": "steps",
-    "velocity_estimate_m_s": "estimate", "_snapshot": "snapshot", "_applied": "applied",
-    "_load": "load", "_terms": "terms", "_reward": "reward", "_hits": "hits",
-    "_report": "report",
-}  # fmt: skip
-
-
 class QuarterCarTask:
     """``n_envs`` independent episodes advanced together by one batched simulator."""
 
@@ -134,15 +125,14 @@ class QuarterCarTask:
             constants=constants, report=np.zeros(N_REPORT), steps=np.zeros(n, dtype=np.int64),
             setup=setup,
         )  # fmt: skip
-        self._pack = Pack([(k, arrays[k]) for k in TASK_FLOATS],
-                          [(k, arrays[k]) for k in TASK_INTS])  # fmt: skip
+        self._pack = TASK.pack(arrays)
         self._flags = np.zeros((3, n), dtype=np.uint8)
         self._raw = np.zeros(1)  # a single env's action
         self._take_views()
 
     def _take_views(self) -> None:
         """The attributes that are views of the pack, of the flags and of the simulator's."""
-        for attribute, name in _PACKED_ATTRIBUTES.items():
+        for attribute, name in TASK.attributes.items():
             setattr(self, attribute, self._pack.views[name])
         flags = self._flags.view(np.bool_)
         self._terminated, self._truncated = flags[F_TERMINATED], flags[F_TRUNCATED]
@@ -160,7 +150,7 @@ class QuarterCarTask:
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()  # the views travel in the packs (engine.packing.Pack)
-        for attribute in (*_PACKED_ATTRIBUTES, "_terminated", "_truncated", "_clipped",
+        for attribute in (*TASK.attributes, "_terminated", "_truncated", "_clipped",
                           "_view", "_sim_args", "_step_args"):  # fmt: skip
             state.pop(attribute, None)
         return state

@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from pydantic import Field, model_validator
 
+from ..common.columns import COLUMNS
 from ..common.config import FrozenModel
 from ..numerics import portable_math as pm
 from ..numerics.arrays import FloatArray, as_float_array
@@ -108,10 +109,11 @@ def gear_drag_terms(g, v, coulomb, viscous, smooth):
 
 # -- the compiled port: kernel parameters (layout ``A_*``) and the per-sample formula ----------
 RSA_KIND = 2  # kernel kind code (the passive dampers' are in .damper)
+# (a new parameter: its name before the count, its value in kernel_parameters, its use)
 (A_REST, A_TOGGLE, A_FOLD, A_HALFP, A_XMIN, A_XMAX, A_RATIO, A_JTOT, A_MESH, A_FC, A_CV, A_VS,
  A_K, A_RA, A_IND, A_VD, A_IRATED, A_PRATED, A_VMIN, A_STANDBY, A_RCONV, A_VSWITCH, A_CHARGE,
- A_TRANSMITTED, A_JDOWN, A_DRAGC, A_DRAGV, A_BUSEMF, A_XPERW) = range(29)  # fmt: skip
-N_RSA_PARAMETERS = 29
+ A_TRANSMITTED, A_JDOWN, A_DRAGC, A_DRAGV, A_BUSEMF, A_XPERW,
+ N_RSA_PARAMETERS, *_) = COLUMNS  # fmt: skip
 
 
 @numba.njit(inline="always", cache=True, error_model="numpy")

@@ -23,6 +23,7 @@ import math
 import numpy as np
 from pydantic import Field, model_validator
 
+from ..common.columns import COLUMNS
 from ..common.config import FrozenModel
 from ..numerics.formula import formula
 
@@ -185,9 +186,10 @@ class Installation(FrozenModel):
 
 
 # -- kernel parameters: one vector per car (vehicle and installation), read by the kernel -------
+# (V_KM = 0: no mount, rigid)
 (V_MS, V_MU, V_KS, V_KT, V_CT, V_G, V_BUMP, V_REBOUND, V_K1, V_K3, V_CSTOP, V_MR, V_X0,
- V_DELTA0, V_SOLID, V_KSOLID, V_CRAMP, V_ONSET, V_KM, V_CM, V_MN) = range(21)  # fmt: skip
-N_VEHICLE = 21  # V_KM = 0: no mount (rigid)
+ V_DELTA0, V_SOLID, V_KSOLID, V_CRAMP, V_ONSET, V_KM, V_CM, V_MN,
+ N_VEHICLE, *_) = COLUMNS  # fmt: skip
 
 
 def car_kernel_parameters(vehicle: QuarterCar, installation: Installation) -> np.ndarray:

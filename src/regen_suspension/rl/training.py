@@ -57,7 +57,7 @@ from pydantic import Field
 
 from ..common.config import FrozenModel
 from ..common.provenance import dumps, provenance, write_atomic
-from ..engine.packing import IncompatibleStateError
+from ..engine import IncompatibleStateError
 from ..envs.spec import QuarterCarEnvConfig, load_env_config
 from .ppo_config import PpoHyperparameters, load_hyperparameters
 from .sb3_vec_env import QuarterCarSB3VecEnv

@@ -48,34 +48,27 @@ def simulator_arguments() -> tuple:
     # driver here: skipped (nothing reads them)
     sim._kernel = lambda command, n_sub, trace: 0
     sim.reset(RoadProfile(0.05, np.zeros(64), "flat"), 1.0)
-    return (*sim._kernel_state, np.zeros(1), 0, sim._no_trace, False)
+    return (*sim.packed(), sim.road, np.zeros(1), 0, sim._no_trace, False)
 
 
 def placeholder_arguments() -> tuple:
     """Arguments of the batch kernel's types (after ``chunks``) without a simulator, so that
-    nothing else compiles: what the kernel is compiled for depends on its arguments' types
-    only (every absorber, vehicle and batch size gives the same), which a test holds equal
-    to :func:`simulator_arguments`'."""
-    from ..engine.integrator import work_arrays
-
-    def f(*shape):
-        return np.zeros(shape)
-
-    work, iwork = work_arrays(1)
-    return (f(1, 1), f(1, 1), 0, f(1), f(1, 1), 1.0, f(1), f(1), f(1), 1e-3, f(4), f(4), f(4),
-            f(1, 2, 2), f(1), f(1), 0.0, f(1, 1), f(1, 1), f(1, 1), f(2),
-            np.zeros(1, np.int64), f(1, 1), work, iwork, f(1), 0, f(1, 1, 1), False)  # fmt: skip
+    nothing else compiles: the kernel takes a pack's two buffers, the road, the command, the
+    steps and the trace, whatever the absorber, vehicle and batch size (a test holds their
+    types equal to :func:`simulator_arguments`'); it reads nothing of them at zero steps."""
+    return (np.zeros(1), np.zeros(1, np.int64), np.zeros((1, 1)), np.zeros(1), 0,
+            np.zeros((1, 1, 1)), False)  # fmt: skip
 
 
 def compile_half(half: str, arguments: tuple | None = None) -> None:
     """Compile one half of the batch kernel (:data:`HALVES`) for ``arguments`` (by default
     :func:`placeholder_arguments`), running nothing."""
-    from ..engine import integrator
+    from .. import engine
 
     if half not in HALVES:
         raise ValueError(f"half must be one of {HALVES}; got {half!r}")
-    compile_for = {"physics_step": integrator.precompile_physics_step,
-                   "substep_path": integrator.precompile_substep_path}[half]  # fmt: skip
+    compile_for = {"physics_step": engine.precompile_physics_step,
+                   "substep_path": engine.precompile_substep_path}[half]  # fmt: skip
     compile_for((0, 1), *(arguments or placeholder_arguments()))
 
 
@@ -102,10 +95,10 @@ def kernel_cached() -> bool:
     """Whether numba's cache holds the batch driver for this process (these sources, this
     Python, numba and CPU), read from numba's own index of it; if that (numba's private API)
     cannot be read, False (a helper then costs a warm run its start on the other core)."""
-    from ..engine import integrator
+    from .. import engine
 
     try:
-        dispatcher = integrator.advance_chunks
+        dispatcher = engine.advance_chunks
         magic = dispatcher.targetctx.codegen().magic_tuple()
         index = dispatcher._cache._cache_file._load_index()
         return any(key[1] == magic for key in index)

@@ -23,33 +23,22 @@ from numpy.typing import ArrayLike
 from pydantic import Field, field_validator, model_validator
 
 from ..common.config import FrozenModel
-from ..engine.dynamics import port_batch
-from ..engine.integrator import (
+from ..engine import (
     CONTACT_OSCILLATION_STEP,
     DAMPING_STEP,
     MAX_SUBSTEPS,
     OSCILLATION_STEP,
+    P_DAMPING,
+    P_INERTANCE,
     RK_METHODS,
+    IncompatibleStateError,
     advance_for,
     energies,
+    port_batch,
+    runs_off_road,
     stiffest_rate,
     substeps_for,
     work_arrays,
-)
-from ..engine.interval import (
-    C_INTERVAL,
-    C_ROAD_LIMIT,
-    C_SPACING,
-    C_STEP,
-    C_TIME,
-    C_WK_D,
-    FLOATS,
-    INTS,
-    N_CLOCK,
-    N_KIND,
-    N_SETUP,
-    N_SUBSTEPS,
-    ROAD_LIMIT_TOLERANCE,
 )
 from ..engine.layout import (  # noqa: F401  (re-exported: the layout is part of this module's API)
     B_CURTAILED,
@@ -63,6 +52,7 @@ from ..engine.layout import (  # noqa: F401  (re-exported: the layout is part of
     FAILURE_NONE,
     FAILURE_NONFINITE,
     FAILURE_STROKE,
+    N_BATTERY,
     N_SENSOR,
     N_STATE,
     N_STATS,
@@ -90,7 +80,19 @@ from ..engine.layout import (  # noqa: F401  (re-exported: the layout is part of
     ZS,
     ZU,
 )
-from ..engine.packing import IncompatibleStateError, Pack
+from ..engine.state import (
+    C_INTERVAL,
+    C_ROAD_LIMIT,
+    C_SPACING,
+    C_STEP,
+    C_TIME,
+    C_WK_D,
+    N_CLOCK,
+    N_KIND,
+    N_SETUP,
+    N_SUBSTEPS,
+    SIMULATOR,
+)
 from ..metrics.iso2631 import wk_discrete
 from ..models.absorber import N_RSA_PARAMETERS, RSA_KIND, RegenerativeAbsorber
 from ..models.battery import Battery
@@ -228,14 +230,9 @@ def _check_battery_matches(absorber: Absorber, battery: Battery) -> None:
         )
 
 
-#: the simulator's attributes that are views of its pack, and their names there
-_PACKED_ATTRIBUTES = {
-    "y": "y", "veh": "veh", "absorber_params": "absorber_params", "distance0": "distance0",
-    "speed": "speed", "car_time": "car_time", "wk_state": "wk_state", "stats": "stats",
-    "battery_state": "battery_state", "_battery_params": "battery_params",
-    "sensors": "sensors", "_held_command": "held_command", "_static_load": "static_load",
-    "_clock": "clock", "_no_trace": "no_trace", "status": "status",
-}  # fmt: skip
+#: the engine's road-limit check, called from Python (its compiled self is inlined into the
+#: compiled interval): one check, written once
+_runs_off_road = runs_off_road.py_func
 
 
 class StrokeLimitError(RuntimeError):
@@ -344,7 +341,7 @@ class QuarterCarSimulator:
         x = np.linspace(lo, hi, 201)
         zeros = np.zeros_like(x)
         terms = port_batch(self.kind, self.absorber_params, zeros, x, zeros, zeros)
-        inertance, damping = mr * mr * terms[:, 0], mr * mr * terms[:, 11]
+        inertance, damping = mr * mr * terms[:, P_INERTANCE], mr * mr * terms[:, P_DAMPING]
         veh = car_kernel_parameters(vehicle, self.installation)
         rates = [stiffest_rate(veh, 0.0, 0.0, 0.0, b, c, 0.0)[1]
                  for b, c in zip(inertance, damping, strict=True)]  # fmt: skip
@@ -416,7 +413,7 @@ class QuarterCarSimulator:
         #: sensor values at the end of the last interval (channels SENSOR_NAMES)
         self.sensors = np.zeros((n, N_SENSOR))
         self.initial_energy = self._mechanical_energy()
-        self.battery_state = np.zeros((n, 3))
+        self.battery_state = np.zeros((n, N_BATTERY))
         self.battery_state[:, B_SOC] = self.battery.initial_state_of_charge
         self._battery_params = np.array(
             [self.battery.converter_efficiency, self.battery.capacity_j]
@@ -490,7 +487,6 @@ class QuarterCarSimulator:
         self._clock[C_ROAD_LIMIT] = self.time + float(
             np.min((self.road_length - self.distance0) / self.speed - self.car_time)
         )
-        self._bind_kernel_state()  # the road array may have grown
         self._kernel(self._held_command, 0, None)  # refresh the sensors
 
     def restart_statistics(self) -> None:
@@ -595,10 +591,10 @@ class QuarterCarSimulator:
         car is frozen in its last valid state with ``status[car]`` set (``FAILURE_*``, see
         :meth:`failure_reason`) until :meth:`reset_cars` restarts it, while the others go on.
         Returns the worst status of the batch (0: every car runs)."""
-        clock = self._clock  # (the compiled twin for one car: interval.interval_one_car)
-        t_end = clock[C_TIME] + self._interval
-        if t_end > clock[C_ROAD_LIMIT] * (1 + ROAD_LIMIT_TOLERANCE):
+        clock = self._clock  # (the compiled interval for one car: engine.interval_one_car)
+        if _runs_off_road(clock):
             self.raise_off_road()
+        t_end = clock[C_TIME] + clock[C_INTERVAL]
         code = self._kernel(cmd, self._substeps, trace)
         if cmd is not self._held_command:
             self._held_command[:] = cmd
@@ -616,27 +612,16 @@ class QuarterCarSimulator:
 
     def _kernel(self, command: np.ndarray, n_sub: int, trace: np.ndarray | None) -> int:
         """Advance by ``n_sub`` physics steps (the cars' clocks too); the worst status code."""
+        f, ints = self._pack.float_buffer, self._pack.int_buffer
         if trace is None:
-            return self._advance(*self._kernel_state, command, n_sub, self._no_trace, False)
-        return self._advance(*self._kernel_state, command, n_sub, trace, True)
-
-    def _bind_kernel_state(self) -> None:
-        """The kernel's arguments but the command and steps: the pack's views and the road."""
-        v = self._pack.views
-        clock, setup = v["clock"], v["setup"]
-        self._kernel_state = (
-            self.y, self.veh, int(setup[N_KIND]), self.absorber_params, self.road,
-            float(clock[C_SPACING]), self.distance0, self.speed, self.car_time,
-            float(clock[C_STEP]), v["rk_a"], v["rk_b"], v["rk_c"], v["wk_blocks"], v["wk_b"],
-            v["wk_c"], float(clock[C_WK_D]), self.wk_state, self.stats, self.battery_state,
-            self._battery_params, self.status, self.sensors, v["work"], v["iwork"],
-        )  # fmt: skip
+            return self._advance(f, ints, self.road, command, n_sub, self._no_trace, False)
+        return self._advance(f, ints, self.road, command, n_sub, trace, True)
 
     def _pack_kernel_state(self) -> None:
-        """Move the kernel's arrays into one pack (:mod:`.packing`), the attributes made its
-        views, so that a compiled caller takes them all in two arguments
-        (:func:`.interval.interval_one_car`): once per :meth:`reset` (:meth:`reset_cars`
-        updates them in place; the road is apart, as it may grow)."""
+        """Move the kernel's arrays into one pack (:data:`regen_suspension.engine.state.
+        SIMULATOR`), the attributes made its views: the kernel takes them all in two
+        arguments. Once per :meth:`reset` (:meth:`reset_cars` updates them in place; the road
+        is apart, as it may grow)."""
         rk_a, rk_b, rk_c = self._rk
         wk = self.wk
         work, iwork = work_arrays(self.n_cars)
@@ -654,20 +639,19 @@ class QuarterCarSimulator:
             held_command=self._zero_command, static_load=self._static_load, clock=clock,
             no_trace=self._no_trace, status=self.status, iwork=iwork, setup=setup,
         )  # fmt: skip
-        self._pack = Pack([(k, arrays[k]) for k in FLOATS], [(k, arrays[k]) for k in INTS])
+        self._pack = SIMULATOR.pack(arrays)
         self._advance = advance_for(self.veh)
         self._take_views()
 
     def _take_views(self) -> None:
-        """The attributes that are the pack's views, then the kernel's arguments."""
-        for attribute, name in _PACKED_ATTRIBUTES.items():
+        """The attributes that are the pack's views (:attr:`.PackLayout.attributes`)."""
+        for attribute, name in SIMULATOR.attributes.items():
             setattr(self, attribute, self._pack.views[name])
-        self._bind_kernel_state()
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
         if "_pack" in state:  # the views travel in the pack (packing.Pack)
-            for attribute in (*_PACKED_ATTRIBUTES, "_kernel_state"):
+            for attribute in SIMULATOR.attributes:
                 del state[attribute]
         return state
 
@@ -687,9 +671,10 @@ class QuarterCarSimulator:
         return float(self._clock[C_TIME]) if self.n_cars else 0.0
 
     def packed(self) -> tuple[np.ndarray, np.ndarray]:
-        """The pack's float and int buffers (:mod:`.interval`'s slots) for compiled callers,
-        valid until the next :meth:`reset`; with :attr:`road` (valid until the next reset or
-        :meth:`reset_cars`) they are the arguments of :func:`.interval.interval_one_car`."""
+        """The pack's float and int buffers (slots of :data:`regen_suspension.engine.state.
+        SIMULATOR`) for compiled callers, valid until the next :meth:`reset`; with
+        :attr:`road` (valid until the next reset or :meth:`reset_cars`) they are the
+        arguments of :func:`regen_suspension.engine.interval_one_car`."""
         if self.n_cars == 0:
             raise RuntimeError("call reset() before packed()")
         return self._pack.float_buffer, self._pack.int_buffer
