@@ -42,7 +42,7 @@ def test_integrators_that_grow_oscillations_are_refused(integrator):
 def test_one_step_episodes_are_refused_and_a_second_closes_the_ledger():
     """Found: a one-step (10 ms) episode's ledger error was 2e-4..6e-4 on every class, the
     start from rest integrated relative to a small throughput. Now the road's work comes from
-    an identity (integrator._book_road_work), episodes are at least 1 s, and a 1 s episode closes
+    an identity (stages._book_road_work), episodes are at least 1 s, and a 1 s episode closes
     the ledger far below the bound."""
     with pytest.raises(ValidationError, match="shorter than 1 s"):
         QuarterCarRSAEnv({"episode_duration_s": 0.01})
@@ -82,7 +82,7 @@ def test_short_runs_on_rough_roads_close_the_ledger(road_class, speed, seconds):
     classes F-H at 1 ms (worst 2.6e-2). The state was right (1e-7 against a 10 us run); the
     road's work, integrated as the quadrature of F z_r', was not: its terms are many times
     their sum (5 % of one step's work on class H at 10 m/s). Now it comes from an identity
-    (integrator._book_road_work). Here before: 3.1e-4, 5.9e-4, 1.3e-4; after: 1.8e-6, 2.7e-5,
+    (stages._book_road_work). Here before: 3.1e-4, 5.9e-4, 1.3e-4; after: 1.8e-6, 2.7e-5,
     2.3e-5."""
     worst = float(np.max(_short_run_ledgers(road_class, speed, seconds)))
     assert worst <= LEDGER_TOLERANCE / 2, worst

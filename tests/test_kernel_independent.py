@@ -12,7 +12,7 @@ from scipy.integrate import solve_ivp
 from regen_suspension.designs.presets import vehicle_scale_rsa
 from regen_suspension.engine import layout as L
 from regen_suspension.engine.dynamics import port_batch, rhs_batch
-from regen_suspension.engine.integrator import etd_coefficients, phi_functions
+from regen_suspension.engine.stages import etd_coefficients, phi_functions
 from regen_suspension.metrics.energy import energy_metrics_from_sums
 from regen_suspension.metrics.iso2631 import wk_analog
 from regen_suspension.metrics.ride import ride_metrics_from_sums

@@ -17,17 +17,10 @@ from scipy.integrate import quad, solve_ivp
 
 from regen_suspension.designs.presets import vehicle_scale_rsa
 from regen_suspension.engine import layout as L
+from regen_suspension.engine.chunk import N_ROWS, R_AUX, R_Y
 from regen_suspension.engine.dynamics import port_batch, rhs_batch
-from regen_suspension.engine.integrator import (
-    DAMPING_STEP,
-    KINK_SUBSTEPS,
-    N_ROWS,
-    R_AUX,
-    R_Y,
-    _branches,
-    _substeps,
-    energies,
-)
+from regen_suspension.engine.integrator import energies
+from regen_suspension.engine.step_size import DAMPING_STEP, KINK_SUBSTEPS, _branches, _substeps
 from regen_suspension.models.damper import LinearDamper
 from regen_suspension.models.quarter_car import (
     V_BUMP,
@@ -416,7 +409,7 @@ def test_sensors_are_the_state_at_the_end_of_each_interval():
 
 
 def _slot(y, aux=None):
-    """A chunk's work array (integrator.R_*) of one car with state y and stage-0 outputs."""
+    """A chunk's work array (chunk.R_*) of one car with state y and stage-0 outputs."""
     w = np.zeros((N_ROWS, 1))
     w[R_Y : R_Y + L.N_STATE, 0] = y
     if aux is not None:

@@ -58,7 +58,7 @@ def _airborne_from_the_start():
 
 def test_a_tyre_that_never_presses_takes_no_work_from_the_road():
     """F = 0 throughout, so ∫ F z_r' dt = 0 exactly (the plain quadrature of 37ffc2c gave 0.0).
-    Found: the identity of integrator._book_road_work booked k_t δ⁺²/2's exact change plus the
+    Found: the identity of stages._book_road_work booked k_t δ⁺²/2's exact change plus the
     quadrature of the tyre-loss integrand (-k_t δ δ' on the clipped branch), which do not
     cancel: -5.1e-3 J at 1 ms (-4.7e-7 J at 0.1 ms) against a tyre loss of 24.4 J. Now a
     (sub-)step whose tyre force is zero at every stage books no road work and the tyre's loss
@@ -97,7 +97,7 @@ def test_an_inductive_armature_switched_bang_bang_closes_the_ledger():
 @KNOWN_LIMIT
 def test_a_rating_change_within_a_step_closes_the_ledger():
     """The generator's ratings are kinks of the absorber's force (unconstrained, 150 A, 2 kW)
-    that integrator._branches does not sign, so a step that crosses one is not redone. Here
+    that step_size._branches does not sign, so a step that crosses one is not redone. Here
     (class H at 25 m/s on a 32 m road, the default configuration, c_t = 500 N s/m, bang-bang
     as _short_run_ledgers, car 27 of its 64, the wheel airborne) one 1 ms step ending at
     104 ms, passing from the power rating (91 A) to the current rating (150 A), adds 2.8e-3 J

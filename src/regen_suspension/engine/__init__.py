@@ -10,22 +10,24 @@ import-linter contract holds it).
 from ._jit import JIT, borrowed
 from .dynamics import N_PORT, P_DAMPING, P_INERTANCE, port_batch
 from .integrator import (
-    CONTACT_OSCILLATION_STEP,
-    DAMPING_STEP,
-    MAX_SUBSTEPS,
-    OSCILLATION_STEP,
-    RK_METHODS,
     advance_chunks,
     advance_for,
     energies,
     precompile_physics_step,
     precompile_substep_path,
-    stiffest_rate,
-    substeps_for,
     work_arrays,
 )
 from .interval import OFF_ROAD, ROAD_LIMIT_TOLERANCE, interval_one_car, runs_off_road
 from .packing import IncompatibleStateError, Pack, PackLayout, Slot, view1, view2, view3
+from .stages import RK_METHODS
+from .step_size import (
+    CONTACT_OSCILLATION_STEP,
+    DAMPING_STEP,
+    MAX_SUBSTEPS,
+    OSCILLATION_STEP,
+    stiffest_rate,
+    substeps_for,
+)
 
 __all__ = [
     "CONTACT_OSCILLATION_STEP",

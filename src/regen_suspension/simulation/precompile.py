@@ -1,9 +1,9 @@
 """The kernel's first compilation on both cores.
 
 numba compiles in one thread per process (it holds a lock while it compiles), and on a first
-run the batch kernel is most of what a study compiles: the driver (:func:`integrator.
-_advance_chunks`) and its two halves, a physics step's passes (:func:`integrator.
-_physics_step`) and the sub-step path (:func:`integrator._substep_cars`), which do not call
+run the batch kernel is most of what a study compiles: the driver (``engine.integrator.
+_advance_chunks``) and its two halves, a physics step's passes (``engine.integrator.
+_physics_step``) and the sub-step path (``engine.substep_path._substep_cars``), which do not call
 each other. Where the process may use two cores, :func:`start_helper` compiles the sub-step
 path in a second process into the same on-disk cache while the caller compiles the physics
 step (:func:`compile_half`) and the simulator's set-up; the driver, compiled after both, then

@@ -1,12 +1,17 @@
 """Batched, fixed-step simulator of N quarter cars, each on its own road: the public class.
 
-The physics is compiled once (numba) from the pure formulas of the physics modules:
-:mod:`.dynamics` is one car's right-hand side, :mod:`.integrator` the driver that advances a
-batch by whole physics steps (adaptive sub-steps where a car's local mode is stiff, an exact
-exponential update of the armature current), :mod:`.layout` the array layouts they share. This
-module validates the set-up, owns the per-car arrays and exposes the results. Why numba: a
-single car must run a physics step in a few microseconds (``docs/performance.md``), far below
-numpy's per-call overhead.
+The physics is compiled once (numba) from the pure formulas of the models, in the engine
+(:mod:`regen_suspension.engine`): one car's right-hand side, the driver that advances a batch
+by whole physics steps (adaptive sub-steps where a car's local mode is stiff, an exact
+exponential update of the armature current), the array layouts they share. This module
+validates the cars, owns the per-car arrays (packed by the engine's declaration,
+``engine.state.SIMULATOR``) and exposes the results; its configuration and the batch's checks
+are :mod:`.setup`'s. Why numba: a single car must run a physics step in a few microseconds
+(``docs/performance.md``), far below numpy's per-call overhead.
+
+Why one module of about 750 lines: :class:`QuarterCarSimulator` is one object whose arrays
+every method shares (validate, reset, step, read); about 100 lines are imports, 40 of them the
+layout re-exported as this module's API.
 
 Deterministic: no randomness inside; roads and initial states come from the caller's seeds.
 """
@@ -16,13 +21,10 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike
-from pydantic import Field, field_validator, model_validator
 
-from ..common.config import FrozenModel
 from ..engine import (
     CONTACT_OSCILLATION_STEP,
     DAMPING_STEP,
@@ -94,75 +96,21 @@ from ..engine.state import (
     SIMULATOR,
 )
 from ..metrics.iso2631 import wk_discrete
-from ..models.absorber import N_RSA_PARAMETERS, RSA_KIND, RegenerativeAbsorber
+from ..models.absorber import RSA_KIND, RegenerativeAbsorber
 from ..models.battery import Battery
-from ..models.damper import LINEAR_KIND, HydraulicDamper, LinearDamper
-from ..models.limits import MAX_ROAD_BATCH_BYTES, check_speed, check_time_steps
+from ..models.damper import LINEAR_KIND, HydraulicDamper
 from ..models.quarter_car import Installation, QuarterCar, car_kernel_parameters
 from ..models.road import RoadProfile, blend_in, road_elevations
-
-
-# -- configuration ----------------------------------------------------------------------------
-class SimulationConfig(FrozenModel):
-    """Time stepping: physics sub-steps of ``physics_step_s`` inside each control interval."""
-
-    physics_step_s: float = Field(1e-3, gt=0, description="integrator step (s)")
-    control_interval_s: float = Field(1e-2, gt=0, description="command hold time (s)")
-    integrator: Literal["rk4"] = Field(
-        "rk4",
-        description="classical RK4 (Euler and Heun are not offered: their stability regions "
-        "miss the imaginary axis, so every lightly damped oscillation of the car grows)",
-    )
-    #: Each car starts at rest, so its road blends in from level over this time (s; road.
-    #: blend_in): a car driving onto a rough road meets it with its wheel already moving, but
-    #: one started at rest on class H at 40 m/s, whose surface moves at metres per second,
-    #: has its wheel thrown off the ground within the first millisecond. 0: the road as given.
-    lead_in_s: float = Field(
-        0.1,
-        ge=0.0,
-        description="time (s) over which each car's road blends in from level at its start "
-        "(cars start at rest; 0: the road as given from the first instant)",
-    )
-
-    @field_validator("integrator", mode="before")
-    @classmethod
-    def _offered(cls, value):
-        if value in ("euler", "heun"):
-            raise ValueError(
-                f"integrator {value!r} is not offered: its stability region misses the "
-                "imaginary axis, so every lightly damped oscillation of the car grows (the "
-                "fuzzer found ledger errors of 1e6 with Euler and 5e-3 with Heun); use 'rk4'"
-            )
-        return value
-
-    @model_validator(mode="after")
-    def _whole_substeps(self) -> SimulationConfig:
-        check_time_steps(self.physics_step_s, self.control_interval_s, "simulation")
-        ratio = self.control_interval_s / self.physics_step_s
-        if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-9 * ratio:
-            raise ValueError(
-                f"control_interval_s={self.control_interval_s} is not a whole number of "
-                f"physics steps of physics_step_s={self.physics_step_s} (ratio {ratio:.6g})"
-            )
-        return self
-
-    @property
-    def substeps(self) -> int:
-        return round(self.control_interval_s / self.physics_step_s)
-
-
-Absorber = LinearDamper | HydraulicDamper | RegenerativeAbsorber
-
-
-def absorber_kernel_parameters(absorber: Absorber) -> tuple[int, np.ndarray]:
-    """(kind code, parameter vector) of an absorber for the kernel; each model owns its own
-    (``kernel_parameters()``) and rejects what the simulator cannot run."""
-    if not isinstance(absorber, LinearDamper | HydraulicDamper | RegenerativeAbsorber):
-        raise TypeError(f"unknown absorber type {type(absorber).__name__}")
-    kind, params = absorber.kernel_parameters()
-    padded = np.zeros(max(params.size, N_RSA_PARAMETERS))  # the kernel reads a fixed length
-    padded[: params.size] = params
-    return kind, padded
+from .setup import (
+    Absorber,
+    SimulationConfig,
+    StrokeLimitError,
+    _check_battery_matches,
+    _check_road_memory,
+    _check_spacing,
+    _check_speeds,
+    absorber_kernel_parameters,
+)
 
 
 @dataclass(frozen=True)
@@ -191,52 +139,9 @@ class RunSums:
     curtailed_energy_j: np.ndarray
 
 
-def _check_speeds(speeds: np.ndarray) -> None:
-    for speed in np.unique(speeds):
-        check_speed(float(speed), "speed_m_s")
-
-
-def _check_road_memory(cars: int, samples: int) -> None:
-    """Refuse a batch whose roads would not fit the stated memory limit, before allocating."""
-    if cars * samples * 8 > MAX_ROAD_BATCH_BYTES:
-        raise ValueError(
-            f"{cars} roads of {samples} samples need {cars * samples * 8 / 2**30:.3g} GiB, "
-            f"above the limit of {MAX_ROAD_BATCH_BYTES / 2**30:.3g} GiB "
-            "(regen_suspension.models.limits.MAX_ROAD_BATCH_BYTES): use fewer cars, a lower "
-            "speed or shorter runs"
-        )
-
-
-def _check_spacing(roads: Sequence[RoadProfile], spacing: float) -> None:
-    if any(r.spacing_m != spacing for r in roads):
-        raise ValueError("all roads of a batch need the same spacing_m")
-
-
-def _check_battery_matches(absorber: Absorber, battery: Battery) -> None:
-    """A converter modelled in the RSA charges its own bus: the battery must sit on that bus
-    and must not apply a second, lumped converter efficiency."""
-    converter = getattr(getattr(absorber, "generator", None), "converter", None)
-    if converter is None:
-        return
-    if battery.converter_efficiency != 1.0:
-        raise ValueError(
-            f"battery.converter_efficiency={battery.converter_efficiency}: the RSA's converter "
-            "already models the converter's losses; set it to 1"
-        )
-    if battery.nominal_voltage_v != converter.bus_voltage_v:
-        raise ValueError(
-            f"battery.nominal_voltage_v={battery.nominal_voltage_v} V differs from the RSA "
-            f"converter's bus_voltage_v={converter.bus_voltage_v} V"
-        )
-
-
 #: the engine's road-limit check, called from Python (its compiled self is inlined into the
 #: compiled interval): one check, written once
 _runs_off_road = runs_off_road.py_func
-
-
-class StrokeLimitError(RuntimeError):
-    """The absorber's stroke reached its mechanism's singular end during a simulation."""
 
 
 class QuarterCarSimulator:
