@@ -14,7 +14,7 @@ the repository. Each mutant compiles into its own temporary numba cache, deleted
     python benchmarks/mutation_runner.py --list
     python benchmarks/mutation_runner.py inertia_x1.5 ratio_x1.01        # fast selection,
     python benchmarks/mutation_runner.py --all --full-for-survivors      # then the suite
-    python benchmarks/mutation_runner.py --tests tests/test_kernel_mutants.py --record AFTER \\
+    python benchmarks/mutation_runner.py --tests tests/engine/test_kernel_substeps.py --record AFTER \\
         stroke_limits_x0.99 ...                                          # survivors, new tests
     python benchmarks/mutation_runner.py --table OUT.md --after AFTER
 
@@ -44,8 +44,8 @@ from urllib.parse import quote, unquote
 
 REPO = Path(__file__).resolve().parents[1]
 PACKAGE = REPO / "src" / "regen_suspension"
-FAST_TESTS = ("tests/test_kernel_independent.py", "tests/test_simulator.py",
-              "tests/test_failures.py")  # fmt: skip
+FAST_TESTS = ("tests/engine/test_kernel_independent.py", "tests/simulation/test_simulator.py",
+              "tests/simulation/test_failures.py")  # fmt: skip
 BACKUP_DIR = Path(tempfile.gettempdir()) / "regen_suspension_mutation_backup"
 DEFAULT_RECORD = Path(tempfile.gettempdir()) / "regen_suspension_mutations.json"
 

@@ -64,7 +64,7 @@ MAX_CONTROL_INTERVAL_S = 1.0
 
 #: Peak memory of generating an ISO 8608 realization, per road sample (bytes): the result,
 #: which is the in-place transform's buffer (8 B), and the transform's table of roots of unity
-#: (a quarter of the period, complex: 4 B a sample); 12 B, measured in tests/test_limits.py,
+#: (a quarter of the period, complex: 4 B a sample); 12 B, measured in tests/models/test_limits.py,
 #: with an 8 % margin. (A realization is a whole period of a power-of-two FFT: up to twice
 #: the length asked for.)
 ROAD_GENERATION_BYTES_PER_SAMPLE = 13

@@ -13,7 +13,7 @@ nothing but IEEE-754 double operations that every conforming machine rounds alik
 ``sqrt``, comparisons, exact scalings by powers of two) in a fixed order. numba compiles
 these without contracting ``a * b + c`` into an FMA (it sets no fast-math flags) and LLVM only
 vectorizes them without reassociating, so a compiled call, a vectorized pass and the plain
-Python function give the same bits (``tests/test_portable_math.py`` holds them to it, and to
+Python function give the same bits (``tests/numerics/test_portable_math.py`` holds them to it, and to
 mpmath: 1 ulp for most, ``tanh`` 2 and ``acos`` 3).
 
 Use: ``portable_math.exp(x)`` with a float (plain Python, no compilation) or an array (one
