@@ -14,8 +14,8 @@ the repository. Each mutant compiles into its own temporary numba cache, deleted
     python benchmarks/mutation_runner.py --list
     python benchmarks/mutation_runner.py inertia_x1.5 ratio_x1.01        # fast selection,
     python benchmarks/mutation_runner.py --all --full-for-survivors      # then the suite
-    python benchmarks/mutation_runner.py --tests tests/engine/test_kernel_substeps.py --record AFTER \\
-        stroke_limits_x0.99 ...                                          # survivors, new tests
+    python benchmarks/mutation_runner.py --tests tests/engine/test_kernel_substeps.py \\
+        --record AFTER stroke_limits_x0.99 ...                           # survivors, new tests
     python benchmarks/mutation_runner.py --table OUT.md --after AFTER
 
 Results accumulate in a JSON record (``--record``, default in the system's temp folder),

@@ -15,7 +15,7 @@ from regen_suspension.engine.packing import IncompatibleStateError
 from regen_suspension.envs.env import QuarterCarRSAEnv
 from regen_suspension.envs.task import QuarterCarTask
 from regen_suspension.envs.vector_env import QuarterCarRSAVectorEnv
-from regen_suspension.rl.training import CheckpointError, _reading
+from regen_suspension.rl.checkpoints import CheckpointError, _reading
 
 SOFT_STOPS = {"stiffness_n_per_m": 1e3, "cubic_stiffness_n_per_m3": 0.0,
               "solid_stiffness_n_per_m": 0.0, "damping_n_s_per_m": 0.0}  # fmt: skip

@@ -21,7 +21,7 @@ from regen_suspension.control.closed_loop import measurements
 from regen_suspension.envs import ENV_ID, ENV_ID_V1
 from regen_suspension.envs.spec import load_env_config
 from regen_suspension.envs.task import QuarterCarTask
-from regen_suspension.rl import training
+from regen_suspension.rl import checkpoints
 from regen_suspension.rl.policy import PolicyController, PolicyError, TrainedPolicy, export_policy
 from regen_suspension.rl.ppo_config import PpoHyperparameters, parse_expression
 from regen_suspension.rl.training import RunPaths, train
@@ -125,7 +125,7 @@ def test_the_resume_needs_the_saved_random_states(tiny, uninterrupted, tmp_path,
     """Without the torch / numpy states the resumed run departs: the test above can fail."""
     run = tmp_path / "c"
     train(ARGS, run, tiny, progress=False, stop_after=700)
-    monkeypatch.setattr(training, "_set_rng_states", lambda states: None)
+    monkeypatch.setattr(checkpoints, "_set_rng_states", lambda states: None)
     train({}, run, resume=True, progress=False)
     wa, wc = _weights(uninterrupted / f"{NAME}.zip"), _weights(run / f"{NAME}.zip")
     assert not all(torch.equal(wa[k], wc[k]) for k in wa)

@@ -16,7 +16,8 @@ from training_helpers import TINY_PPO as TINY
 from regen_suspension.common.config import ConfigFileError
 from regen_suspension.envs import ENV_ID_V1
 from regen_suspension.rl import training
-from regen_suspension.rl.training import CheckpointError, train
+from regen_suspension.rl.checkpoints import CheckpointError
+from regen_suspension.rl.training import train
 
 ARGS = {"eval_freq": 256, "save_freq": 512, "eval_episodes": 2,
         "overrides": {"episode_duration_s": 2.0}}  # fmt: skip

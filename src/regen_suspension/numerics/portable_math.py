@@ -13,8 +13,8 @@ nothing but IEEE-754 double operations that every conforming machine rounds alik
 ``sqrt``, comparisons, exact scalings by powers of two) in a fixed order. numba compiles
 these without contracting ``a * b + c`` into an FMA (it sets no fast-math flags) and LLVM only
 vectorizes them without reassociating, so a compiled call, a vectorized pass and the plain
-Python function give the same bits (``tests/numerics/test_portable_math.py`` holds them to it, and to
-mpmath: 1 ulp for most, ``tanh`` 2 and ``acos`` 3).
+Python function give the same bits (``tests/numerics/test_portable_math.py`` holds them to it,
+and to mpmath: 1 ulp for most, ``tanh`` 2 and ``acos`` 3).
 
 Use: ``portable_math.exp(x)`` with a float (plain Python, no compilation) or an array (one
 compiled loop); from compiled code, the same name is inlined as scalar arithmetic.

@@ -33,22 +33,19 @@ uninterrupted one bit for bit (tested). A resume reads the run's recorded ``args
 newest checkpoint whose files are all there; a damaged one is an error naming the checkpoint to
 fall back to (delete the damaged files), never a silent fallback. A finished run (``run.json``)
 is not resumed. Loading a checkpoint unpickles it: only trusted files.
+
+This module is the run; the folder's files and the checkpoints are :mod:`.checkpoints`', the
+callback that evaluates and checkpoints between rollouts :mod:`.callbacks`'.
 """
 
 from __future__ import annotations
 
-import contextlib
 import copy
-import io
-import os
-import pickle
-import random
-import re
 import shlex
 import sys
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -57,34 +54,28 @@ from pydantic import Field
 
 from ..common.config import FrozenModel
 from ..common.provenance import dumps, provenance, write_atomic
-from ..engine import IncompatibleStateError
 from ..envs.spec import QuarterCarEnvConfig, load_env_config
+from .callbacks import (
+    RunCallback,
+    StopTraining,
+)
+from .checkpoints import (
+    RunPaths,
+    Schedule,
+    _adapter,
+    _load_checkpoint,
+    _normalization,
+    _save_model_atomic,
+    _save_normalization_atomic,
+    env_name,
+    env_spec_name,
+)
 from .ppo_config import PpoHyperparameters, load_hyperparameters
 from .sb3_vec_env import QuarterCarSB3VecEnv
 
 ALGO = "ppo"
 TRAIN_SEED_BASE = 10_000
 EVAL_ROAD_SEED_BASE = 20_000
-#: resume states kept (each holds every env's road: ~9 MB at 64 envs)
-RESUME_STATES_KEPT = 2
-_CHECKPOINT = re.compile(r"rl_model_resume_(\d+)_steps\.pkl")
-
-
-def env_name(env_id: str) -> str:
-    """The zoo's file name of an env id (``/`` -> ``-``)."""
-    return env_id.replace("/", "-")
-
-
-def env_spec_name(env_id: str) -> str:
-    """The spec behind one of this package's scalar-reward env ids."""
-    from ..envs import DEFAULT_SPECS
-
-    if env_id not in DEFAULT_SPECS:
-        raise ValueError(
-            f"env {env_id!r}: train takes one of {', '.join(DEFAULT_SPECS)} (scalar reward; "
-            "the mo- id's vector reward is for multi-objective learners)"
-        )
-    return DEFAULT_SPECS[env_id]
 
 
 class TrainArgs(FrozenModel):
@@ -101,38 +92,6 @@ class TrainArgs(FrozenModel):
     tensorboard_log: str | None = None
 
 
-@dataclass
-class Evaluations:
-    """Evaluation history (SB3's ``evaluations.npz`` keys and the benchmark metrics)."""
-
-    timesteps: list[int] = field(default_factory=list)
-    results: list[list[float]] = field(default_factory=list)
-    ep_lengths: list[list[int]] = field(default_factory=list)
-    weighted_rms_accel: list[list[float]] = field(default_factory=list)
-    mean_harvested_power_w: list[list[float]] = field(default_factory=list)
-    rms_dynamic_tire_load_ratio: list[list[float]] = field(default_factory=list)
-    end_stop_hits: list[list[float]] = field(default_factory=list)
-
-    def save(self, path: Path) -> None:
-        buffer = io.BytesIO()
-        np.savez(buffer, **{k: np.asarray(v) for k, v in asdict(self).items()})
-        write_atomic(path, buffer.getvalue())
-
-
-@dataclass
-class Schedule:
-    """The callback's state: when to evaluate and checkpoint next, the best so far."""
-
-    next_eval: int
-    next_save: int
-    best_mean_reward: float = -np.inf
-    evaluations: Evaluations = field(default_factory=Evaluations)
-    wall_time_s: float = 0.0  # training wall time before this process
-    #: each session's commit (a resume on other code may not repeat the run; a class default,
-    #: not a factory, so that a checkpoint written before this field unpickles)
-    git_commits: tuple[str | None, ...] = ()
-
-
 # -- environments ------------------------------------------------------------------------------
 def wrap(venv, hp: PpoHyperparameters, training: bool):
     """The zoo's wrappers in its order: frame stack, then normalization."""
@@ -147,28 +106,6 @@ def wrap(venv, hp: PpoHyperparameters, training: bool):
         if not training:
             env.norm_reward = False
     return env
-
-
-def _adapter(env) -> QuarterCarSB3VecEnv:
-    while not isinstance(env, QuarterCarSB3VecEnv):
-        env = env.venv
-    return env
-
-
-def _frame_stack(env):
-    from stable_baselines3.common.vec_env import VecFrameStack
-
-    while not isinstance(env, QuarterCarSB3VecEnv):
-        if isinstance(env, VecFrameStack):
-            return env
-        env = env.venv
-    return None
-
-
-def _normalization(env):
-    from stable_baselines3.common.vec_env import VecNormalize
-
-    return env if isinstance(env, VecNormalize) else None
 
 
 class HeldOutEvaluation:
@@ -206,182 +143,12 @@ class HeldOutEvaluation:
         return {"returns": returns, "lengths": lengths, **metrics}
 
 
-# -- the run -----------------------------------------------------------------------------------
-class RunPaths:
-    def __init__(self, run_dir: Path, env_id: str):
-        self.root = Path(run_dir)
-        self.name = env_name(env_id)
-        self.params = self.root / self.name
-
-    def checkpoint(self, t: int) -> tuple[Path, Path, Path]:
-        return (self.root / f"rl_model_{t}_steps.zip",
-                self.root / f"rl_model_vecnormalize_{t}_steps.pkl",
-                self.root / f"rl_model_resume_{t}_steps.pkl")  # fmt: skip
-
-    def complete_checkpoints(self, normalized: bool = True) -> list[int]:
-        """The timesteps of the checkpoints whose files are all there (the normalization's
-        only if the run normalizes), in order."""
-        steps = sorted(int(m[1]) for p in self.root.glob("rl_model_resume_*_steps.pkl")
-                       if (m := _CHECKPOINT.fullmatch(p.name)))  # fmt: skip
-        needed = slice(None) if normalized else slice(0, 3, 2)  # model, [statistics,] state
-        return [t for t in steps if all(p.is_file() for p in self.checkpoint(t)[needed])]
-
-    def latest_checkpoint(self, normalized: bool = True) -> int | None:
-        complete = self.complete_checkpoints(normalized)
-        return complete[-1] if complete else None
-
-
 def next_run_dir(env_id: str, root: Path = Path("logs") / ALGO) -> Path:
     """The zoo's ``<root>/<env>_<n>``, n one more than the largest there."""
     name = env_name(env_id)
     taken = [int(p.name.rsplit("_", 1)[1]) for p in root.glob(f"{name}_*")
              if p.name.rsplit("_", 1)[1].isdigit()]  # fmt: skip
     return root / f"{name}_{max(taken, default=0) + 1}"
-
-
-def _save_model_atomic(model, path: Path) -> None:
-    tmp = path.with_name(path.name + ".tmp.zip")
-    model.save(tmp)
-    os.replace(tmp, path)
-
-
-def _save_normalization_atomic(norm, path: Path) -> None:
-    if norm is None:
-        return
-    tmp = path.with_name(path.name + ".tmp")
-    norm.save(tmp)
-    os.replace(tmp, path)
-
-
-def _rng_states() -> dict[str, Any]:
-    import torch
-
-    # SB3 draws its minibatches from numpy's global generator: its state is part of a run
-    return {"torch": torch.get_rng_state(), "numpy": np.random.get_state(),  # noqa: NPY002
-            "python": random.getstate()}  # fmt: skip
-
-
-def _set_rng_states(states: Mapping[str, Any]) -> None:
-    import torch
-
-    torch.set_rng_state(states["torch"])
-    np.random.set_state(states["numpy"])  # noqa: NPY002
-    random.setstate(states["python"])
-
-
-class CheckpointError(ValueError):
-    """A checkpoint that cannot be resumed from (damaged, or not this run's)."""
-
-
-class StopTraining(Exception):
-    """Raised at a rollout boundary after its checkpoint (``train(stop_after=...)``)."""
-
-
-def _make_callback(paths: RunPaths, args: TrainArgs, total: int, evaluation: HeldOutEvaluation,
-                   schedule: Schedule, progress: bool, stop_after: int | None):  # fmt: skip
-    from stable_baselines3.common.callbacks import BaseCallback
-
-    class RunCallback(BaseCallback):
-        """Evaluation and checkpoints between rollouts (where a checkpoint is exact), and the
-        progress bar."""
-
-        def _on_training_start(self) -> None:
-            self._bar = None
-            if progress:
-                from tqdm.auto import tqdm
-
-                self._bar = tqdm(total=total, initial=self.num_timesteps, unit="step",
-                                 unit_scale=True, dynamic_ncols=True, desc="train")  # fmt: skip
-            self._started = time.perf_counter()
-            self._last_saved = self.num_timesteps  # a resume starts at its checkpoint
-
-        def _on_rollout_start(self) -> None:
-            self._boundary()
-
-        def _on_step(self) -> bool:
-            return True
-
-        def _on_rollout_end(self) -> None:
-            if self._bar is not None:
-                self._bar.update(self.num_timesteps - self._bar.n)
-
-        def _on_training_end(self) -> None:
-            self._boundary(final=True)
-            if self._bar is not None:
-                self._bar.close()
-
-        def _boundary(self, final: bool = False) -> None:
-            t = self.num_timesteps
-            if t >= schedule.next_eval or (final and not _evaluated_at(schedule, t)):
-                self._evaluate(t)
-                schedule.next_eval = (t // args.eval_freq + 1) * args.eval_freq
-            if (t >= schedule.next_save or final) and t != self._last_saved:
-                self._checkpoint(t)
-                schedule.next_save = (t // args.save_freq + 1) * args.save_freq
-            if stop_after is not None and t >= stop_after and not final:
-                if t != self._last_saved:
-                    self._checkpoint(t)
-                raise StopTraining(t)
-
-        def _evaluate(self, t: int) -> None:
-            out = evaluation.run(self.model, self.training_env)
-            ev = schedule.evaluations
-            ev.timesteps.append(t)
-            ev.results.append(out["returns"].tolist())
-            ev.ep_lengths.append(out["lengths"].tolist())
-            ev.weighted_rms_accel.append(out["weighted_rms_accel"].tolist())
-            ev.mean_harvested_power_w.append(out["mean_harvested_power_w"].tolist())
-            ev.rms_dynamic_tire_load_ratio.append(out["rms_dynamic_tire_load_ratio"].tolist())
-            hits = out["bump_stop_hits"] + out["rebound_stop_hits"]
-            ev.end_stop_hits.append(hits.tolist())
-            ev.save(paths.root / "evaluations.npz")
-            mean = float(np.mean(out["returns"]))
-            if mean > schedule.best_mean_reward:
-                schedule.best_mean_reward = mean
-                _save_model_atomic(self.model, paths.root / "best_model.zip")
-                _save_normalization_atomic(_normalization(self.training_env),
-                                           paths.root / "best_model_vecnormalize.pkl")  # fmt: skip
-            if self._bar is not None:
-                self._bar.set_postfix(
-                    reward=f"{mean:.1f}",
-                    a_w=f"{np.nanmean(out['weighted_rms_accel']):.3f}",
-                    W=f"{np.nanmean(out['mean_harvested_power_w']):.1f}",
-                )
-
-        def _checkpoint(self, t: int) -> None:
-            model_path, norm_path, resume_path = paths.checkpoint(t)
-            _save_model_atomic(self.model, model_path)
-            env = self.training_env
-            norm, stack = _normalization(env), _frame_stack(env)
-            elapsed = schedule.wall_time_s + time.perf_counter() - self._started
-            state = {
-                "num_timesteps": t,
-                "rng": _rng_states(),
-                "env": _adapter(env),
-                "stacked_obs": None if stack is None else stack.stacked_obs,
-                "returns": None if norm is None else norm.returns,
-                "schedule": Schedule(
-                    schedule.next_eval,
-                    (t // args.save_freq + 1) * args.save_freq,
-                    schedule.best_mean_reward,
-                    copy.deepcopy(schedule.evaluations),
-                    elapsed,
-                    schedule.git_commits,
-                ),
-            }
-            _save_normalization_atomic(norm, norm_path)
-            write_atomic(resume_path, pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL))
-            self._last_saved = t
-            for old in sorted(paths.root.glob("rl_model_resume_*_steps.pkl"),
-                              key=lambda p: int(_CHECKPOINT.fullmatch(p.name)[1]))[
-                                  :-RESUME_STATES_KEPT]:  # fmt: skip
-                old.unlink()
-
-    return RunCallback()
-
-
-def _evaluated_at(schedule: Schedule, t: int) -> bool:
-    return bool(schedule.evaluations.timesteps) and schedule.evaluations.timesteps[-1] == t
 
 
 def _versions() -> dict[str, str]:
@@ -480,7 +247,7 @@ def train(
         venv.seed(TRAIN_SEED_BASE + 4096 * args.seed)
         schedule = Schedule(next_eval=args.eval_freq, next_save=args.save_freq)
     schedule.git_commits = (*schedule.git_commits, commit)
-    callback = _make_callback(paths, args, total, evaluation, schedule, progress, stop_after)
+    callback = RunCallback(paths, args, total, evaluation, schedule, progress, stop_after)
     started, start_steps = time.perf_counter(), model.num_timesteps
     if total > model.num_timesteps:
         try:  # the schedules run over ``total`` whether or not the run is stopped early
@@ -545,65 +312,6 @@ def _recorded_run(
             )
     hp = load_model_file(PpoHyperparameters, params / "config.yml")
     return recorded, hp, load_model_file(QuarterCarEnvConfig, params / "env_config.yml")
-
-
-_RESUME_KEYS = {"num_timesteps", "rng", "env", "stacked_obs", "returns", "schedule"}
-
-
-def _load_checkpoint(paths: RunPaths, t: int, hp: PpoHyperparameters,
-                     config: QuarterCarEnvConfig):  # fmt: skip
-    """The model, its wrapped env and the schedule of checkpoint ``t``. A damaged file (a
-    truncated copy, another program's) is a :class:`CheckpointError` naming it and the
-    previous complete checkpoint: deleting the damaged one resumes from there, as exactly
-    (no silent fallback, which would hide the damage and redo work unasked)."""
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.vec_env import VecFrameStack, VecNormalize
-
-    model_path, norm_path, resume_path = paths.checkpoint(t)
-    with _reading(paths, t, hp, resume_path):
-        state = pickle.loads(resume_path.read_bytes())
-        if not isinstance(state, dict) or not state.keys() >= _RESUME_KEYS:
-            raise ValueError(f"not a resume state (a mapping of {sorted(_RESUME_KEYS)})")
-        if state["num_timesteps"] != t or not isinstance(state["env"], QuarterCarSB3VecEnv):
-            raise ValueError(f"not the state of this run at {t} timesteps")
-    adapter: QuarterCarSB3VecEnv = state["env"]
-    if adapter.venv.config != config or adapter.num_envs != hp.n_envs:
-        raise CheckpointError(f"{resume_path}: its envs are not the run's ({hp.n_envs} of "
-                              f"{paths.name}/env_config.yml): another run's checkpoint, or "
-                              "one written by other code")  # fmt: skip
-    env = adapter
-    if hp.frame_stack:
-        env = VecFrameStack(adapter, hp.frame_stack)
-        env.stacked_obs = state["stacked_obs"]
-    if hp.normalize_kwargs is not None:
-        with _reading(paths, t, hp, norm_path):
-            env = VecNormalize.load(str(norm_path), env)
-        env.returns = state["returns"]
-    with _reading(paths, t, hp, model_path):  # keeps _last_obs:
-        model = PPO.load(model_path, env=env, device="cpu", force_reset=False)
-    adapter._reset_seeds()  # PPO.load seeds the env for a reset that a resume never does
-    _set_rng_states(state["rng"])  # after load, which re-seeds them
-    if model.num_timesteps != t:
-        raise CheckpointError(f"{model_path}: holds {model.num_timesteps} timesteps, not {t}")
-    return model, env, state["schedule"]
-
-
-@contextlib.contextmanager
-def _reading(paths: RunPaths, t: int, hp: PpoHyperparameters, path: Path):
-    """Any error reading a checkpoint's file as a :class:`CheckpointError` saying what to do."""
-    try:
-        yield
-    except IncompatibleStateError as error:  # every checkpoint of the run is as old
-        raise CheckpointError(f"{path}: checkpoint {t} was written by other code ({error}); "
-                              "resume it with that code, or train anew") from None  # fmt: skip
-    except Exception as error:  # unpickling raises anything: EOFError, KeyError, ...
-        earlier = [s for s in paths.complete_checkpoints(hp.normalize_kwargs is not None)
-                   if s < t]  # fmt: skip
-        files = ", ".join(p.name for p in paths.checkpoint(t) if p.exists())
-        then = (f"delete {files} to resume from the checkpoint at {earlier[-1]}"
-                if earlier else "no earlier checkpoint is complete")  # fmt: skip
-        raise CheckpointError(f"{path}: checkpoint {t} cannot be read "
-                              f"({type(error).__name__}: {error}); {then}") from None  # fmt: skip
 
 
 def _check_tensorboard() -> None:
