@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 
 import click
@@ -122,20 +123,17 @@ def simulate(
 ) -> None:
     """Simulate one quarter car on an ISO 8608 road and report ISO 2631-1 comfort, travel,
     road holding and the energy ledger."""
-    from pydantic import ValidationError
 
     from .common.provenance import dumps
     from .studies.simulate import SimulateSpec, defined_metrics, plot_result
     from .studies.simulate import simulate as run
 
-    try:
+    with _usage_errors():
         spec = SimulateSpec(
             absorber=absorber, damping_n_s_per_m=damping, load_resistance_ohm=load_resistance,
             rsa_preset=rsa_preset, road_class=road_class, speed_m_s=speed, duration_s=duration,
             seed=seed, vehicle=vehicle,
         )  # fmt: skip
-    except ValidationError as error:
-        raise click.UsageError(_validation_message(error)) from None
     result = run(spec, record=plot is not None)
     if plot is not None:
         plot_result(result, plot)
@@ -164,6 +162,20 @@ def _validation_message(error) -> str:
     return "; ".join(
         f"{'.'.join(str(p) for p in e['loc']) or 'value'}: {e['msg']}" for e in error.errors()
     )
+
+
+@contextlib.contextmanager
+def _usage_errors(*kinds: type[Exception]):
+    """Bad input as a usage error that names it: a config's validation errors by field
+    (:func:`_validation_message`), the errors of ``kinds`` by their message."""
+    from pydantic import ValidationError
+
+    try:
+        yield
+    except ValidationError as error:
+        raise click.UsageError(_validation_message(error)) from None
+    except kinds as error:
+        raise click.UsageError(str(error)) from None
 
 
 def _seconds_per_road_option():
@@ -248,13 +260,12 @@ def evaluate(controller, params, sensors, untuned, rsa_preset, vehicle, road_cla
              seeds, duration, warmup, as_json) -> None:  # fmt: skip
     """One benchmark cell: a controller on one road class and speed over road seeds, each
     metric's mean with its 95 % confidence interval."""
-    from pydantic import ValidationError
 
     from .common.provenance import dumps
     from .studies.evaluate import HEADLINE, EvaluateSpec
     from .studies.evaluate import evaluate as run
 
-    try:
+    with _usage_errors(ValueError):
         spec = EvaluateSpec(
             controller=controller, params=params, sensors=sensors, tuned=not untuned,
             rsa_preset=rsa_preset,
@@ -262,10 +273,6 @@ def evaluate(controller, params, sensors, untuned, rsa_preset, vehicle, road_cla
             duration_s=duration, warmup_s=warmup,
         )  # fmt: skip
         result = run(spec)
-    except ValidationError as error:
-        raise click.UsageError(_validation_message(error)) from None
-    except ValueError as error:
-        raise click.UsageError(str(error)) from None
     if as_json:
         click.echo(dumps(result), nl=False)
         return
@@ -349,7 +356,6 @@ def train(config_file, env_id, seed, timesteps, run_dir, resume, overrides, eval
           eval_episodes, save_freq, tensorboard_log, no_progress) -> None:  # fmt: skip
     """Train a PPO load controller (stable-baselines3) in rl-baselines3-zoo's run layout, with
     evaluation on held-out roads, checkpoints, and an exact --resume."""
-    from pydantic import ValidationError
 
     from .common.config import ConfigFileError
     from .rl.training import parse_overrides
@@ -359,14 +365,11 @@ def train(config_file, env_id, seed, timesteps, run_dir, resume, overrides, eval
              "eval_episodes": eval_episodes, "save_freq": save_freq,
              "tensorboard_log": tensorboard_log}  # fmt: skip
     try:
-        given = {key: value for key, value in given.items() if value is not None}
-        if overrides:
-            given["overrides"] = parse_overrides(overrides)
-        result = run(given, run_dir, config_file, resume=resume, progress=not no_progress)
-    except ValidationError as error:
-        raise click.UsageError(_validation_message(error)) from None
-    except (ValueError, FileNotFoundError, FileExistsError, ConfigFileError) as error:
-        raise click.UsageError(str(error)) from None
+        with _usage_errors(ValueError, FileNotFoundError, FileExistsError, ConfigFileError):
+            given = {key: value for key, value in given.items() if value is not None}
+            if overrides:
+                given["overrides"] = parse_overrides(overrides)
+            result = run(given, run_dir, config_file, resume=resume, progress=not no_progress)
     except ImportError as error:  # the train extra, or tensorboard for --tensorboard-log
         raise click.ClickException(str(error)) from None
     click.echo(
@@ -395,7 +398,7 @@ def export(policy: str, onnx_file: Path | None, npz_file: Path | None) -> None:
 
     if onnx_file is None and npz_file is None:
         raise click.UsageError("give --onnx OUT.onnx and/or --npz OUT.npz")
-    try:
+    with _usage_errors(PolicyError, OutputLocationError):
         for path in (onnx_file, npz_file):
             if path is not None:
                 check_output_file(path)
@@ -410,8 +413,6 @@ def export(policy: str, onnx_file: Path | None, npz_file: Path | None) -> None:
                                        "'regen-suspension[export]'") from None  # fmt: skip
         if npz_file is not None:
             click.echo(ex.write_npz(loaded, npz_file))
-    except (PolicyError, OutputLocationError) as error:
-        raise click.UsageError(str(error)) from None
 
 
 @main.command()
@@ -445,10 +446,8 @@ def sweep(spec_file: Path, out_dir: Path | None, address: str | None,
     from .common.config import ConfigFileError
     from .studies.sweep import load_sweep, run_sweep, write_outputs
 
-    try:
+    with _usage_errors(ConfigFileError):
         spec = load_sweep(spec_file)
-    except ConfigFileError as error:
-        raise click.UsageError(str(error)) from None
     out_dir = spec_file.parent if out_dir is None else out_dir
     if (out_dir / "trials").is_dir() and not resume:
         raise click.UsageError(f"{out_dir}/trials exists: --resume to continue that sweep, or "
@@ -515,13 +514,11 @@ def benchmark(spec_file: Path, out_dir: Path | None, workers: int | None, no_pro
         except ImportError:
             raise click.UsageError("--engine ray needs Ray: pip install "
                                    "'regen-suspension[sweep]'") from None  # fmt: skip
-    try:
+    with _usage_errors(ConfigFileError, OutputLocationError):
         spec = load_spec(spec_file)
         out_dir = spec_file.parent if out_dir is None else out_dir
         check_output_folder(out_dir)
         units_folder(out_dir)
-    except (ConfigFileError, OutputLocationError) as error:
-        raise click.UsageError(str(error)) from None
     from .studies.warmup import compiling, warm_up
 
     def status(text: str, done: bool) -> None:  # one line, rewritten until it is done
