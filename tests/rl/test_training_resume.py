@@ -160,6 +160,21 @@ def test_a_damaged_checkpoint_names_the_one_to_fall_back_to(stopped, tmp_path, n
     )
 
 
+def test_a_checkpoint_naming_a_moved_class_says_it_is_other_code(stopped, tmp_path):
+    """A resume state pickled by code whose classes have since moved (the package was
+    arranged by role: regen_suspension.agents.training is rl.training now) cannot be loaded by
+    any checkpoint of its run: the error says so, rather than offering an earlier one."""
+    run = _copy(stopped, tmp_path)
+    path = run / "rl_model_resume_768_steps.pkl"
+    path.write_bytes(b"cregen_suspension.agents.training\nSchedule\n.")  # protocol 0
+    with pytest.raises(CheckpointError) as error:
+        train({}, run, resume=True, progress=False)
+    message = str(error.value)
+    assert message.startswith(f"{path}: checkpoint 768 was written by other code of "
+                              "regen-suspension (ModuleNotFoundError")  # fmt: skip
+    assert message.endswith("resume it with that version, or train anew")
+
+
 def test_following_the_advice_resumes_exactly_from_the_earlier_checkpoint(
     uninterrupted, stopped, tmp_path
 ):

@@ -213,11 +213,30 @@ def _reading(paths: RunPaths, t: int, hp: PpoHyperparameters, path: Path):
     except IncompatibleStateError as error:  # every checkpoint of the run is as old
         raise CheckpointError(f"{path}: checkpoint {t} was written by other code ({error}); "
                               "resume it with that code, or train anew") from None  # fmt: skip
+    except (ModuleNotFoundError, AttributeError) as error:
+        if not _names_this_package(error):
+            raise _unreadable(paths, t, hp, path, error) from None
+        # a class of this package that moved (the package was arranged by role in 0.1):
+        # every checkpoint of the run names it, so no earlier one is any better
+        raise CheckpointError(f"{path}: checkpoint {t} was written by other code of "
+                              f"regen-suspension ({type(error).__name__}: {error}); resume it "
+                              "with that version, or train anew") from None  # fmt: skip
     except Exception as error:  # unpickling raises anything: EOFError, KeyError, ...
-        earlier = [s for s in paths.complete_checkpoints(hp.normalize_kwargs is not None)
-                   if s < t]  # fmt: skip
-        files = ", ".join(p.name for p in paths.checkpoint(t) if p.exists())
-        then = (f"delete {files} to resume from the checkpoint at {earlier[-1]}"
-                if earlier else "no earlier checkpoint is complete")  # fmt: skip
-        raise CheckpointError(f"{path}: checkpoint {t} cannot be read "
-                              f"({type(error).__name__}: {error}); {then}") from None  # fmt: skip
+        raise _unreadable(paths, t, hp, path, error) from None
+
+
+def _names_this_package(error: Exception) -> bool:
+    """Whether an unpickling error is about one of this package's modules or classes."""
+    name = getattr(error, "name", None) or ""
+    return name.startswith("regen_suspension") or "regen_suspension" in str(error)
+
+
+def _unreadable(paths: RunPaths, t: int, hp: PpoHyperparameters, path: Path,
+                error: Exception) -> CheckpointError:  # fmt: skip
+    """A damaged checkpoint's error, naming the earlier complete checkpoint to fall back to."""
+    earlier = [s for s in paths.complete_checkpoints(hp.normalize_kwargs is not None) if s < t]
+    files = ", ".join(p.name for p in paths.checkpoint(t) if p.exists())
+    then = (f"delete {files} to resume from the checkpoint at {earlier[-1]}"
+            if earlier else "no earlier checkpoint is complete")  # fmt: skip
+    return CheckpointError(f"{path}: checkpoint {t} cannot be read "
+                           f"({type(error).__name__}: {error}); {then}")  # fmt: skip
