@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from scipy.integrate import quad, solve_ivp
+from dop853_reference import dop853, inductive
+from scipy.integrate import quad
 
 from regen_suspension.designs.presets import vehicle_scale_rsa
 from regen_suspension.engine import layout as L
@@ -16,7 +17,7 @@ from regen_suspension.engine.dynamics import rhs_batch
 from regen_suspension.engine.integrator import energies
 from regen_suspension.metrics.energy import energy_metrics_from_sums
 from regen_suspension.models.quarter_car import QuarterCar, car_kernel_parameters, stop_elastic
-from regen_suspension.models.road import IsoRoad, road_sample
+from regen_suspension.models.road import IsoRoad
 from regen_suspension.simulation.simulator import QuarterCarSimulator, SimulationConfig
 
 LEDGER_TOLERANCE = 1e-4
@@ -60,11 +61,6 @@ CAR = QuarterCar(tire_damping_n_s_per_m=150.0)
 N = 2000
 
 
-def _inductive(absorber, inductance_h=2.5e-4, **generator):
-    machine = absorber.generator.model_copy(update={"inductance_h": inductance_h, **generator})
-    return absorber.model_copy(update={"generator": machine})
-
-
 def _random_states(rng, n=N):
     """States over the whole travel (both stops and their solid contact, tyre lift-off)."""
     y = np.zeros((n, L.N_STATE))
@@ -80,7 +76,7 @@ def test_stored_energy_is_the_sum_of_the_models_energies(rng):
     their solid contact, tyre off the ground, an armature current): masses, gravity, the
     preloaded spring, the tyre, the stops (their force law integrated numerically), the
     rotor train (½ B(x) x'² from the absorber model) and the armature's ½ L i²."""
-    absorber = _inductive(PRESET.absorber)
+    absorber = inductive(PRESET.absorber)
     installation = PRESET.installation
     kind, params = absorber.kernel_parameters()
     n = 400  # one quadrature per stop penetration
@@ -156,7 +152,7 @@ def test_road_energy_throughput_rate_is_the_absolute_road_power(rng):
 def test_harvested_power_sensor_is_the_load_power_with_inductance(rng):
     """With inductance the sensor's harvested power is the load's, i² R_L, whatever the
     current's rate of change (the armature's e i less copper, threshold and L i di/dt)."""
-    absorber = _inductive(PRESET.absorber, rated_current_a=None, rated_power_w=None)
+    absorber = inductive(PRESET.absorber, rated_current_a=None, rated_power_w=None)
     installation = PRESET.installation
     kind, params = absorber.kernel_parameters()
     y, z_road = _random_states(rng)
@@ -172,44 +168,18 @@ def test_harvested_power_sensor_is_the_load_power_with_inductance(rng):
     assert _worst(aux[:, L.X_PHARV], current**2 * load) <= 1e-12  # achieved 3.0e-13
 
 
-def _dop853(sim, command, t_end, t_eval=None):
-    """Car 0 of ``sim`` by scipy's DOP853 on the compiled right-hand side (tight tolerances,
-    dense output), from the simulator's initial state, with the armature's decay -λ i and
-    the magnetic power L i di/dt (not harvested) rebuilt, and one more state: the load's
-    energy ∫ i² R_L dt (what reaches the load, by another route)."""
-    veh, kind, params = sim.veh[:1], sim.kind, sim.absorber_params
-    road, spacing, speed = sim.road[0], sim.spacing, sim.speed[0]
-    inductance = sim.absorber.generator.inductance_h
-    inductive = inductance > 0
-    cmd = np.array([command])
-
-    def rhs(t, y):
-        z, slope = road_sample(road, spacing, sim.distance0[0] + speed * t)
-        dy, aux, _ = rhs_batch(y[None, : L.N_STATE], veh, kind, params, cmd, np.array([z]),
-                               np.array([speed * slope]))  # fmt: skip
-        dy = dy[0]
-        if inductive:
-            dy[L.CURRENT] -= aux[0, L.X_DECAY] * y[L.CURRENT]
-            dy[L.E_HARVESTED] -= inductance * y[L.CURRENT] * dy[L.CURRENT]
-        return np.append(dy, aux[0, L.X_CURRENT] ** 2 * command)
-
-    y0 = np.append(sim.y[0], 0.0)
-    return solve_ivp(rhs, (0.0, t_end), y0, method="DOP853", rtol=1e-11, atol=1e-13,
-                     max_step=2e-4, dense_output=True, t_eval=t_eval)  # fmt: skip
-
-
 def test_harvested_energy_is_the_load_energy_with_inductance():
     """With L = 1 mH (a 2.4 ms time constant at 0.3 ohm) the harvested energy at each control
     step is the load's ∫ i² R_L dt by DOP853; the magnetic energy ½ L i² stays in the
     armature (the ledger counts it as stored) and is not harvested."""
-    absorber = _inductive(PRESET.absorber, 1e-3, threshold_voltage_v=0.0, rated_current_a=None,
+    absorber = inductive(PRESET.absorber, 1e-3, threshold_voltage_v=0.0, rated_current_a=None,
                           rated_power_w=None)  # fmt: skip
     road = IsoRoad(road_class="C").profile(20.0 * 2, np.random.default_rng(3))
     sim = QuarterCarSimulator(absorber, vehicle=QuarterCar(), installation=PRESET.installation)
     sim.reset(road, 20.0)
     load, steps = 0.3, 50
     t_eval = 0.01 * np.arange(1, steps + 1)
-    reference = _dop853(sim, load, t_eval[-1], t_eval)
+    reference = dop853(sim, load, t_eval[-1], t_eval)
     harvested, magnetic = np.empty(steps), np.empty(steps)
     for k in range(steps):
         sim.step(load)

@@ -10,33 +10,13 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 from training_helpers import RUN_NAME as NAME
-from training_helpers import TINY_PPO as TINY
+from training_helpers import TRAIN_ARGS
 
 from regen_suspension.cli import main
 from regen_suspension.rl.policy import PolicyController, PolicyError, export_policy
-from regen_suspension.rl.training import train
 from regen_suspension.studies.evaluate import EvaluateSpec, build_law
 
-ARGS = {"eval_freq": 256, "save_freq": 512, "eval_episodes": 2,
-        "overrides": {"episode_duration_s": 2.0}}  # fmt: skip
-
-
-def _file(folder: Path, name: str, text: str) -> Path:
-    path = folder / name
-    path.write_text(text)
-    return path
-
-
-@pytest.fixture(scope="module")
-def tiny(tmp_path_factory) -> Path:
-    return _file(tmp_path_factory.mktemp("hp"), "ppo.yaml", TINY)
-
-
-@pytest.fixture(scope="module")
-def uninterrupted(tiny, tmp_path_factory) -> Path:
-    run = tmp_path_factory.mktemp("runs") / "a"
-    train(ARGS, run, tiny, progress=False)
-    return run
+ARGS = TRAIN_ARGS
 
 
 # -- policies ----------------------------------------------------------------------------------

@@ -3,11 +3,10 @@ rollouts, schedules and timesteps, errors naming file, line and key."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import pytest
 from click.testing import CliRunner
 from training_helpers import TINY_PPO as TINY
+from training_helpers import write_file
 
 from regen_suspension.cli import main
 from regen_suspension.common.config import ConfigFileError
@@ -61,27 +60,21 @@ def test_schedules_and_timesteps_are_read_strictly():
             PpoHyperparameters.model_validate({"n_timesteps": bad})
 
 
-def _file(folder: Path, name: str, text: str) -> Path:
-    path = folder / name
-    path.write_text(text)
-    return path
-
-
 def test_a_bad_entry_names_its_file_line_and_key(tmp_path):
     text = TINY.replace("n_timesteps: 1536", "n_timesteps: 1536.5").replace(
         "log_std_init=-1.0)", "activation_fn=lambda x: x)"
     )
-    path = _file(tmp_path, "ppo.yaml", text)
+    path = write_file(tmp_path, "ppo.yaml", text)
     with pytest.raises(ConfigFileError) as error:
         load_hyperparameters(ENV_ID_V1, path)
     message = str(error.value)
     assert f"{path}:3: n_timesteps: 1536.5 is not a whole number" in message
     assert f"{path}:10: policy_kwargs: policy_kwargs['activation_fn']: 'lambda x: x'" in message
     assert "pydantic.dev" not in message
-    path = _file(tmp_path, "list.yaml", f"{ENV_ID_V1}: [1, 2]\n")
+    path = write_file(tmp_path, "list.yaml", f"{ENV_ID_V1}: [1, 2]\n")
     with pytest.raises(ConfigFileError, match=rf"{path}:1: .*expected a mapping"):
         load_hyperparameters(ENV_ID_V1, path)
-    bad = _file(tmp_path, "bad.yaml", TINY.replace("normalize: true", "normalize: weird"))
+    bad = write_file(tmp_path, "bad.yaml", TINY.replace("normalize: true", "normalize: weird"))
     result = CliRunner().invoke(main, ["train", "--config", str(bad), "--run-dir",
                                        str(tmp_path / "run"), "--no-progress"])  # fmt: skip
     assert result.exit_code == 2 and result.exception.__class__ is SystemExit

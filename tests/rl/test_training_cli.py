@@ -4,11 +4,9 @@ missing tensorboard a clean error."""
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
-from training_helpers import TINY_PPO as TINY
 
 from regen_suspension.cli import main
 from regen_suspension.rl.training import parse_overrides
@@ -42,17 +40,6 @@ def test_override_values_are_read_as_the_spec_files_are():
 def test_a_bad_override_is_refused_naming_it(items, match):
     with pytest.raises(ValueError, match=match):
         parse_overrides(items)
-
-
-def _file(folder: Path, name: str, text: str) -> Path:
-    path = folder / name
-    path.write_text(text)
-    return path
-
-
-@pytest.fixture(scope="module")
-def tiny(tmp_path_factory) -> Path:
-    return _file(tmp_path_factory.mktemp("hp"), "ppo.yaml", TINY)
 
 
 @pytest.mark.parametrize(

@@ -12,6 +12,7 @@ import pytest
 import torch
 from training_helpers import RUN_NAME as NAME
 from training_helpers import TINY_PPO as TINY
+from training_helpers import TRAIN_ARGS, write_file
 
 from regen_suspension.common.config import ConfigFileError
 from regen_suspension.envs import ENV_ID_V1
@@ -19,19 +20,7 @@ from regen_suspension.rl import training
 from regen_suspension.rl.checkpoints import CheckpointError
 from regen_suspension.rl.training import train
 
-ARGS = {"eval_freq": 256, "save_freq": 512, "eval_episodes": 2,
-        "overrides": {"episode_duration_s": 2.0}}  # fmt: skip
-
-
-def _file(folder: Path, name: str, text: str) -> Path:
-    path = folder / name
-    path.write_text(text)
-    return path
-
-
-@pytest.fixture(scope="module")
-def tiny(tmp_path_factory) -> Path:
-    return _file(tmp_path_factory.mktemp("hp"), "ppo.yaml", TINY)
+ARGS = TRAIN_ARGS
 
 
 # -- seeds and the exact resume ----------------------------------------------------------------
@@ -60,7 +49,7 @@ PLAIN = TINY.replace("normalize: true", "normalize: false").replace("  frame_sta
 
 @pytest.fixture(scope="module")
 def plain(tmp_path_factory) -> Path:
-    return _file(tmp_path_factory.mktemp("hp"), "ppo.yaml", PLAIN)
+    return write_file(tmp_path_factory.mktemp("hp"), "ppo.yaml", PLAIN)
 
 
 def _final_weights(run: Path) -> dict[str, torch.Tensor]:
@@ -89,13 +78,6 @@ def test_a_run_without_normalization_resumes_exactly(plain, tmp_path):
     _same_run(whole, run)
     record = json.loads((run / NAME / "run.json").read_text())
     assert len(record["session_git_commits"]) == 2
-
-
-@pytest.fixture(scope="module")
-def uninterrupted(tiny, tmp_path_factory) -> Path:
-    run = tmp_path_factory.mktemp("runs") / "a"
-    train(ARGS, run, tiny, progress=False)
-    return run
 
 
 @pytest.fixture(scope="module")
@@ -204,7 +186,7 @@ def test_a_finished_run_is_not_resumed_but_one_killed_at_its_end_completes(unint
 
 
 def test_a_run_folder_that_is_a_file_or_has_bad_records_is_refused(tiny, stopped, tmp_path):
-    file = _file(tmp_path, "run", "")
+    file = write_file(tmp_path, "run", "")
     with pytest.raises(FileExistsError, match="is a file, not a run folder"):
         train(ARGS, file, tiny, progress=False)
     run = _copy(stopped, tmp_path, "bad")

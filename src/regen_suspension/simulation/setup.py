@@ -13,46 +13,6 @@ import numpy as np
 from pydantic import Field, field_validator, model_validator
 
 from ..common.config import FrozenModel
-from ..engine.layout import (  # noqa: F401  (re-exported: the layout is part of this module's API)
-    B_CURTAILED,
-    B_SOC,
-    B_STORED,
-    CURRENT,
-    E_HARVESTED,
-    E_ROAD,
-    E_ROAD_ABS,
-    ENERGY_NAMES,
-    FAILURE_NONE,
-    FAILURE_NONFINITE,
-    FAILURE_STROKE,
-    N_BATTERY,
-    N_SENSOR,
-    N_STATE,
-    N_STATS,
-    N_TRACE,
-    S_AS2,
-    S_AW2,
-    S_AW4,
-    S_AWMAX,
-    S_BUMP_HITS,
-    S_DF2,
-    S_FINE_STEPS,
-    S_IN_BUMP,
-    S_IN_REBOUND,
-    S_LIFTOFF,
-    S_REBOUND_HITS,
-    S_S2,
-    S_SMAX,
-    S_SOLID_MAX,
-    S_TIME,
-    SENSOR_NAMES,
-    TRACE_NAMES,
-    VS,
-    VU,
-    ZN,
-    ZS,
-    ZU,
-)
 from ..models.absorber import N_RSA_PARAMETERS, RegenerativeAbsorber
 from ..models.battery import Battery
 from ..models.damper import HydraulicDamper, LinearDamper
